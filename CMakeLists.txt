@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.25)
+project(pianola VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(PIANOLA_WERROR "Treat warnings as errors (CI)" OFF)
+option(PIANOLA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(PIANOLA_BUILD_TESTS "Build the test suite" ON)
+
+# Warnings apply to pianola's own targets only (generated code is compiled without them).
+add_library(pianola_warnings INTERFACE)
+target_compile_options(pianola_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+                                                  -Wold-style-cast -Wcast-align -Wunused -Woverloaded-virtual
+                                                  -Wnull-dereference -Wimplicit-fallthrough)
+if(PIANOLA_WERROR)
+  target_compile_options(pianola_warnings INTERFACE -Werror)
+endif()
+if(PIANOLA_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(Threads REQUIRED)
+find_package(CycloneDDS REQUIRED)
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+
+add_subdirectory(idl)
+add_subdirectory(common)
+add_subdirectory(cli)
+
+if(PIANOLA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml.in
+              deploy/fastdds-loopback.xml deploy/fastdds-multihost.xml.in deploy/fastdds-discovery-server.xml.in
+        DESTINATION share/pianola/deploy)

@@ -1,0 +1,69 @@
+// The vendor boundary of the bus (internal to common/). Each backend maps plain message types to its
+// generated wire types, QosSpec to vendor QoS, and vendor return codes to Status. Nothing above this
+// interface sees a vendor type.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/bus_options.h"
+#include "common/messages.h"
+#include "common/qos.h"
+#include "common/status.h"
+
+namespace pianola {
+
+// A discovered remote (or local) endpoint.
+struct EndpointInfo {
+  std::string topic;
+  std::string type;
+  bool is_writer = false;
+  std::string guid;         // endpoint GUID, hex
+  std::string participant;  // participant GUID prefix, hex
+};
+
+namespace detail {
+
+// Called on a vendor thread for each received sample, with a pointer to the decoded plain message of
+// the reader's TypeId. Returns a reason when the sample was rejected (then the backend names the
+// writer to `on_reject`).
+using RawSampleFn = std::function<std::optional<std::string>(const void* plain)>;
+using RejectFn = std::function<void(const std::string& reason, const std::string& writer)>;
+
+class RawWriter {
+ public:
+  virtual ~RawWriter() = default;
+  virtual Status write(const void* plain) = 0;
+  virtual int matched_readers() const = 0;
+};
+
+class RawReader {
+ public:
+  virtual ~RawReader() = default;
+  virtual int matched_writers() const = 0;
+};
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  virtual Vendor vendor() const = 0;
+  virtual Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic,
+                                                           const QosSpec& qos) = 0;
+  virtual Result<std::unique_ptr<RawReader>> create_reader(TypeId type, const std::string& topic,
+                                                           const QosSpec& qos, RawSampleFn on_sample,
+                                                           RejectFn on_reject) = 0;
+  virtual std::vector<EndpointInfo> discovered_endpoints() = 0;
+  virtual std::string participant_guid() const = 0;
+};
+
+Result<std::unique_ptr<Backend>> make_cyclone_backend(const BusOptions& options);
+Result<std::unique_ptr<Backend>> make_fastdds_backend(const BusOptions& options);
+
+// CDR-serialized size of a plain message (both vendors use the same XCDR1 encoding for @final types).
+size_t serialized_size(TypeId type, const void* plain);
+
+}  // namespace detail
+}  // namespace pianola

@@ -1,0 +1,291 @@
+// Fast DDS 2.9 (C++ API) backend of the bus.
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <array>
+#include <map>
+#include <mutex>
+#include <sstream>
+
+#include "common/backend.h"
+#include "common/dds_config.h"
+#include "common/fastdds_codec.h"
+
+namespace pianola::detail {
+namespace {
+
+namespace fd = eprosima::fastdds::dds;
+namespace rtps = eprosima::fastrtps::rtps;
+
+std::string to_string(const rtps::GUID_t& guid) {
+  std::ostringstream s;
+  s << guid;
+  return s.str();
+}
+std::string to_string(const rtps::GuidPrefix_t& prefix) {
+  std::ostringstream s;
+  s << prefix;
+  return s.str();
+}
+
+int32_t limit(int32_t v) { return v > 0 ? v : 0; }  // Fast DDS: 0 = unlimited
+
+template <class Q>
+void apply_common(const QosSpec& s, Q& q) {
+  q.reliability().kind = s.reliable ? fd::RELIABLE_RELIABILITY_QOS : fd::BEST_EFFORT_RELIABILITY_QOS;
+  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(s.max_blocking_s);
+  q.durability().kind = s.transient_local ? fd::TRANSIENT_LOCAL_DURABILITY_QOS : fd::VOLATILE_DURABILITY_QOS;
+  q.history().kind = s.keep_all ? fd::KEEP_ALL_HISTORY_QOS : fd::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = s.keep_all ? 1 : s.depth;
+  q.resource_limits().max_samples = limit(s.max_samples);
+  q.resource_limits().max_instances = limit(s.max_instances);
+  q.resource_limits().max_samples_per_instance = limit(s.max_samples_per_instance);
+  q.resource_limits().allocated_samples = s.max_samples > 0 ? std::min(100, s.max_samples) : 100;
+  q.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
+}
+
+struct TypeOps {
+  fd::TopicDataType* (*make_type)();
+  bool (*write)(fd::DataWriter* writer, const void* plain);
+  void (*drain)(fd::DataReader* reader, const RawSampleFn& fn, const RejectFn& reject);
+  size_t (*size)(const void* plain);
+};
+
+template <class T>
+bool write_impl(fd::DataWriter* writer, const void* plain) {
+  thread_local typename fastdds::Wire<T>::type w;  // reused: its vectors keep their capacity
+  fastdds::to_wire(*static_cast<const T*>(plain), w);
+  return writer->write(&w);
+}
+
+template <class T>
+void drain_impl(fd::DataReader* reader, const RawSampleFn& fn, const RejectFn& reject) {
+  typename fastdds::Wire<T>::type w;
+  fd::SampleInfo info;
+  T plain;
+  while (reader->take_next_sample(&w, &info) == ReturnCode_t::RETCODE_OK) {
+    if (!info.valid_data) continue;
+    fastdds::from_wire(w, plain);
+    if (auto why = fn(&plain)) reject(*why, to_string(info.sample_identity.writer_guid()));
+  }
+}
+
+template <class T>
+size_t size_impl(const void* plain) {
+  typename fastdds::Wire<T>::type w;
+  fastdds::to_wire(*static_cast<const T*>(plain), w);
+  typename fastdds::Wire<T>::pubsub ps;
+  return ps.getSerializedSizeProvider(&w)();
+}
+
+template <class T>
+fd::TopicDataType* make_type_impl() {
+  return new typename fastdds::Wire<T>::pubsub();  // owned by the TypeSupport it is handed to
+}
+
+const std::array<TypeOps, static_cast<size_t>(TypeId::kCount)> kOps = {{
+#define PIANOLA_OPS(T) TypeOps{&make_type_impl<T>, &write_impl<T>, &drain_impl<T>, &size_impl<T>},
+    PIANOLA_MESSAGE_TYPES(PIANOLA_OPS)
+#undef PIANOLA_OPS
+}};
+
+class FastWriter final : public RawWriter {
+ public:
+  FastWriter(fd::Publisher* pub, fd::DataWriter* w, const TypeOps& ops, bool keep_all)
+      : pub_(pub), w_(w), ops_(ops), keep_all_(keep_all) {}
+  ~FastWriter() override { pub_->delete_datawriter(w_); }
+  Status write(const void* plain) override {
+    if (ops_.write(w_, plain)) return Status::success();
+    if (keep_all_) return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
+    return internal_error("Fast DDS DataWriter::write failed");
+  }
+  int matched_readers() const override {
+    fd::PublicationMatchedStatus st;
+    if (w_->get_publication_matched_status(st) != ReturnCode_t::RETCODE_OK) return 0;
+    return st.current_count;
+  }
+
+ private:
+  fd::Publisher* pub_;
+  fd::DataWriter* w_;
+  const TypeOps& ops_;
+  bool keep_all_;
+};
+
+class FastReader final : public RawReader, public fd::DataReaderListener {
+ public:
+  FastReader(fd::Subscriber* sub, const TypeOps& ops, RawSampleFn fn, RejectFn reject)
+      : sub_(sub), ops_(ops), fn_(std::move(fn)), reject_(std::move(reject)) {}
+  ~FastReader() override {
+    if (r_ != nullptr) {
+      r_->set_listener(nullptr);
+      {
+        std::lock_guard lock(mu_);  // waits for a callback in progress; later ones see closing_
+        closing_ = true;
+      }
+      sub_->delete_datareader(r_);
+    }
+  }
+  void attach(fd::DataReader* r) { r_ = r; }
+  void on_data_available(fd::DataReader* reader) override {
+    std::lock_guard lock(mu_);
+    if (!closing_) ops_.drain(reader, fn_, reject_);
+  }
+  int matched_writers() const override {
+    fd::SubscriptionMatchedStatus st;
+    if (r_->get_subscription_matched_status(st) != ReturnCode_t::RETCODE_OK) return 0;
+    return st.current_count;
+  }
+
+ private:
+  fd::Subscriber* sub_;
+  const TypeOps& ops_;
+  RawSampleFn fn_;
+  RejectFn reject_;
+  fd::DataReader* r_ = nullptr;
+  std::mutex mu_;
+  bool closing_ = false;
+};
+
+class FastBackend final : public Backend, public fd::DomainParticipantListener {
+ public:
+  ~FastBackend() override {
+    if (participant_ != nullptr) {
+      participant_->set_listener(nullptr);
+      participant_->delete_contained_entities();
+      fd::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+    }
+  }
+
+  Status open(const BusOptions& o) {
+    auto* factory = fd::DomainParticipantFactory::get_instance();
+    fd::DomainParticipantQos pq;
+    if (o.config_file.empty()) {
+      const std::string xml = fastdds_loopback_profiles(o.max_participants_per_host);
+      // Loading the same profile twice in one process fails harmlessly: the first one stays.
+      factory->load_XML_profiles_string(xml.c_str(), xml.size());
+      if (factory->get_participant_qos_from_profile(kFastDdsParticipantProfile, pq) != ReturnCode_t::RETCODE_OK)
+        return internal_error("the embedded Fast DDS loopback profile did not load");
+    } else {
+      if (factory->load_XML_profiles_file(o.config_file) != ReturnCode_t::RETCODE_OK)
+        return invalid_argument("Fast DDS could not load profiles file " + o.config_file +
+                                ": check that it exists and is a Fast DDS 2.9 XML profiles file");
+      if (factory->get_participant_qos_from_profile(kFastDdsParticipantProfile, pq) != ReturnCode_t::RETCODE_OK)
+        pq = factory->get_default_participant_qos();  // the file's is_default_profile, if any
+    }
+    pq.name(o.participant_name);
+    participant_ = factory->create_participant(o.domain, pq, this, fd::StatusMask::none());
+    if (participant_ == nullptr) return internal_error("Fast DDS could not create a participant on domain " + std::to_string(o.domain));
+    publisher_ = participant_->create_publisher(fd::PUBLISHER_QOS_DEFAULT);
+    subscriber_ = participant_->create_subscriber(fd::SUBSCRIBER_QOS_DEFAULT);
+    if (publisher_ == nullptr || subscriber_ == nullptr) return internal_error("Fast DDS could not create a publisher/subscriber");
+    return Status::success();
+  }
+
+  Vendor vendor() const override { return Vendor::kFastDds; }
+
+  Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic,
+                                                   const QosSpec& qos) override {
+    const TypeOps& ops = kOps[static_cast<size_t>(type)];
+    auto t = make_topic(type, topic);
+    if (!t.ok()) return t.status();
+    fd::DataWriterQos wq = publisher_->get_default_datawriter_qos();
+    apply_common(qos, wq);
+    wq.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(qos.heartbeat_period_s);
+    wq.publish_mode().kind = fd::SYNCHRONOUS_PUBLISH_MODE;
+    fd::DataWriter* w = publisher_->create_datawriter(*t, wq, nullptr, fd::StatusMask::none());
+    if (w == nullptr) return internal_error("Fast DDS could not create a writer on " + topic + " (inconsistent QoS?)");
+    return std::unique_ptr<RawWriter>(std::make_unique<FastWriter>(publisher_, w, ops, qos.keep_all));
+  }
+
+  Result<std::unique_ptr<RawReader>> create_reader(TypeId type, const std::string& topic, const QosSpec& qos,
+                                                   RawSampleFn fn, RejectFn reject) override {
+    const TypeOps& ops = kOps[static_cast<size_t>(type)];
+    auto t = make_topic(type, topic);
+    if (!t.ok()) return t.status();
+    fd::DataReaderQos rq = subscriber_->get_default_datareader_qos();
+    apply_common(qos, rq);
+    auto r = std::make_unique<FastReader>(subscriber_, ops, std::move(fn), std::move(reject));
+    fd::DataReader* dr = subscriber_->create_datareader(*t, rq, r.get(), fd::StatusMask::data_available());
+    if (dr == nullptr) return internal_error("Fast DDS could not create a reader on " + topic + " (inconsistent QoS?)");
+    r->attach(dr);
+    return std::unique_ptr<RawReader>(std::move(r));
+  }
+
+  std::vector<EndpointInfo> discovered_endpoints() override {
+    std::lock_guard lock(mu_);
+    std::vector<EndpointInfo> out;
+    for (const auto& [guid, ep] : endpoints_) out.push_back(ep);
+    return out;
+  }
+
+  std::string participant_guid() const override { return to_string(participant_->guid()); }
+
+  // DomainParticipantListener: discovery of remote endpoints, for `pianola topic list`.
+  void on_publisher_discovery(fd::DomainParticipant*, rtps::WriterDiscoveryInfo&& info) override {
+    record(info.status == rtps::WriterDiscoveryInfo::DISCOVERED_WRITER ||
+               info.status == rtps::WriterDiscoveryInfo::CHANGED_QOS_WRITER,
+           info.info.topicName().to_string(), info.info.typeName().to_string(), true, info.info.guid());
+  }
+  void on_subscriber_discovery(fd::DomainParticipant*, rtps::ReaderDiscoveryInfo&& info) override {
+    record(info.status == rtps::ReaderDiscoveryInfo::DISCOVERED_READER ||
+               info.status == rtps::ReaderDiscoveryInfo::CHANGED_QOS_READER,
+           info.info.topicName().to_string(), info.info.typeName().to_string(), false, info.info.guid());
+  }
+
+ private:
+  void record(bool alive, std::string topic, std::string type, bool is_writer, const rtps::GUID_t& guid) {
+    std::lock_guard lock(mu_);
+    const std::string key = to_string(guid);
+    if (!alive) {
+      endpoints_.erase(key);
+      return;
+    }
+    endpoints_[key] = EndpointInfo{std::move(topic), std::move(type), is_writer, key, to_string(guid.guidPrefix)};
+  }
+
+  Result<fd::Topic*> make_topic(TypeId type, const std::string& name) {
+    std::lock_guard lock(mu_);
+    if (auto it = topics_.find(name); it != topics_.end()) return it->second;
+    const std::string tname = wire_type_name(type);
+    if (participant_->find_type(tname).empty()) {
+      fd::TypeSupport ts(kOps[static_cast<size_t>(type)].make_type());
+      if (ts.register_type(participant_) != ReturnCode_t::RETCODE_OK)
+        return internal_error("Fast DDS could not register type " + tname);
+    }
+    fd::Topic* t = participant_->create_topic(name, tname, fd::TOPIC_QOS_DEFAULT);
+    if (t == nullptr) return internal_error("Fast DDS could not create topic " + name + " of type " + tname);
+    topics_[name] = t;
+    return t;
+  }
+
+  fd::DomainParticipant* participant_ = nullptr;
+  fd::Publisher* publisher_ = nullptr;
+  fd::Subscriber* subscriber_ = nullptr;
+  std::mutex mu_;
+  std::map<std::string, fd::Topic*> topics_;
+  std::map<std::string, EndpointInfo> endpoints_;
+};
+
+}  // namespace
+
+Result<std::unique_ptr<Backend>> make_fastdds_backend(const BusOptions& options) {
+  auto b = std::make_unique<FastBackend>();
+  if (Status st = b->open(options); !st.ok()) return st;
+  return std::unique_ptr<Backend>(std::move(b));
+}
+
+size_t serialized_size(TypeId type, const void* plain) { return kOps[static_cast<size_t>(type)].size(plain); }
+
+}  // namespace pianola::detail

@@ -1,0 +1,51 @@
+// Child processes: spawn with captured stdout, wait, signal. Used by benchmarks, tests and the
+// local fleet supervisor.
+#pragma once
+
+#include <sys/types.h>
+
+#include <chrono>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "common/status.h"
+
+namespace pianola {
+
+class ChildProcess {
+ public:
+  struct Options {
+    std::vector<std::pair<std::string, std::string>> env;  // added to (or replacing in) the environment
+    bool capture_stdout = false;                            // else inherits
+  };
+
+  // Starts argv[0] (a path) with argv. The child gets its own process group.
+  static Result<ChildProcess> spawn(const std::vector<std::string>& argv, const Options& options);
+
+  ChildProcess(ChildProcess&& other) noexcept;
+  ChildProcess& operator=(ChildProcess&& other) noexcept;
+  ChildProcess(const ChildProcess&) = delete;
+  ChildProcess& operator=(const ChildProcess&) = delete;
+  ~ChildProcess();  // kills (SIGKILL) and reaps a child still running
+
+  pid_t pid() const { return pid_; }
+  void signal(int sig) const;
+  // Reads all captured stdout until EOF (call before wait when capturing).
+  std::string read_stdout();
+  // Waits up to `timeout`; returns the exit code (128 + signal for a signalled child), or nullopt
+  // on timeout.
+  std::optional<int> wait(std::chrono::milliseconds timeout);
+
+ private:
+  ChildProcess(pid_t pid, int out_fd) : pid_(pid), out_fd_(out_fd) {}
+  pid_t pid_ = -1;
+  int out_fd_ = -1;
+  bool reaped_ = false;
+};
+
+// Path of the running executable (/proc/self/exe).
+std::string self_executable();
+
+}  // namespace pianola

@@ -1,0 +1,76 @@
+#include "common/qos.h"
+
+#include <array>
+
+namespace pianola {
+
+QosSpec qos_spec(QosProfile profile) {
+  QosSpec q;
+  switch (profile) {
+    case QosProfile::kTransitions:
+      // Bounded keep-all: when the learner falls behind, actors block instead of dropping data.
+      q.reliable = true;
+      q.keep_all = true;
+      q.max_samples = 8192;
+      q.max_instances = 1;
+      q.max_samples_per_instance = 8192;
+      q.max_blocking_s = 10.0;
+      break;
+    case QosProfile::kWeights:
+      q.reliable = true;
+      q.transient_local = true;
+      q.depth = 1;
+      q.max_instances = 4096;
+      q.max_samples = 4096;
+      q.max_samples_per_instance = 1;
+      q.max_blocking_s = 5.0;
+      break;
+    case QosProfile::kCheckpoints:
+      q.reliable = true;
+      q.transient_local = true;
+      q.depth = 1;
+      q.max_instances = 1 << 16;
+      q.max_samples = 1 << 16;
+      q.max_samples_per_instance = 1;
+      q.max_blocking_s = 10.0;
+      break;
+    case QosProfile::kTelemetry:
+      q.reliable = false;
+      q.depth = 16;
+      q.max_samples = 4096;
+      break;
+    case QosProfile::kControl:
+      q.reliable = true;
+      q.keep_all = true;
+      q.max_samples = 4096;
+      q.max_instances = 1;
+      q.max_samples_per_instance = 4096;
+      q.max_blocking_s = 2.0;
+      break;
+  }
+  return q;
+}
+
+namespace {
+constexpr std::array<std::pair<QosProfile, std::string_view>, 5> kNames = {{
+    {QosProfile::kTransitions, "transitions"},
+    {QosProfile::kWeights, "weights"},
+    {QosProfile::kCheckpoints, "checkpoints"},
+    {QosProfile::kTelemetry, "telemetry"},
+    {QosProfile::kControl, "control"},
+}};
+}  // namespace
+
+std::string_view profile_name(QosProfile profile) {
+  for (const auto& [p, n] : kNames)
+    if (p == profile) return n;
+  return "unknown";
+}
+
+std::optional<QosProfile> profile_from_name(std::string_view name) {
+  for (const auto& [p, n] : kNames)
+    if (n == name) return p;
+  return std::nullopt;
+}
+
+}  // namespace pianola

@@ -1,0 +1,33 @@
+// Structural checks of received samples: what every reader runs before a sample is delivered.
+//
+// Each returns std::nullopt for a valid sample, or a reason in words ("state has 12 floats, expected
+// 165"). A sample that fails is dropped and counted by the bus, never delivered.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "common/messages.h"
+
+namespace pianola {
+
+using Invalid = std::optional<std::string>;
+
+template <class T>
+Invalid validate(const T&) {
+  return std::nullopt;
+}
+
+Invalid validate(const Note& n);
+Invalid validate(const Song& s);
+Invalid validate(const Clip& c);
+Invalid validate(const Transition& t);
+Invalid validate(const EpisodeStats& e);
+Invalid validate(const Tensor& t);
+Invalid validate(const PolicyWeights& w);
+Invalid validate(const CheckpointManifest& m);
+Invalid validate(const CheckpointChunk& c);
+Invalid validate(const LeaseGrant& g);
+Invalid validate(const QueueSubmission& q);
+
+}  // namespace pianola

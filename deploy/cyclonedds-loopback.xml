@@ -1,0 +1,32 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  pianola's default Cyclone DDS configuration: loopback only, nothing leaves the machine.
+  Built into the pianola binary (this file is its source); pass another with
+  the dds-config flag or PIANOLA_DDS_CONFIG to override.
+  @MAX_PARTICIPANT_INDEX@ is replaced with BusOptions::max_participants_per_host - 1 at start.
+-->
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain id="any">
+    <General>
+      <Interfaces>
+        <NetworkInterface name="lo"/>
+      </Interfaces>
+      <!-- Linux loopback has no multicast: discovery is unicast to the peers below. -->
+      <AllowMulticast>false</AllowMulticast>
+      <MaxMessageSize>65500B</MaxMessageSize>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>@MAX_PARTICIPANT_INDEX@</MaxAutoParticipantIndex>
+      <Peers>
+        <Peer address="127.0.0.1"/>
+      </Peers>
+    </Discovery>
+    <Internal>
+      <SocketReceiveBufferSize min="default"/>
+      <Watermarks>
+        <WhcHigh>2MB</WhcHigh>
+      </Watermarks>
+    </Internal>
+  </Domain>
+</CycloneDDS>
