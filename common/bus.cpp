@@ -85,6 +85,10 @@ Result<std::unique_ptr<Bus>> Bus::open(const BusOptions& options) {
 Bus::~Bus() = default;
 
 Result<QosSpec> Bus::resolve(std::string_view topic, TypeId type, const std::optional<QosSpec>& qos) const {
+  return checked(topic, resolve_unchecked(topic, type, qos));
+}
+
+Result<QosSpec> Bus::resolve_unchecked(std::string_view topic, TypeId type, const std::optional<QosSpec>& qos) const {
   const TopicSpec* spec = find_topic(topic);
   if (spec == nullptr) {
     if (qos) return *qos;  // private topics (benchmarks, tests) bring their own QoS
@@ -94,6 +98,12 @@ Result<QosSpec> Bus::resolve(std::string_view topic, TypeId type, const std::opt
     return invalid_argument("topic " + std::string(topic) + " carries " + type_name(spec->type) + ", not " +
                             type_name(type));
   return qos ? *qos : qos_spec(spec->profile);
+}
+
+Result<QosSpec> Bus::checked(std::string_view topic, Result<QosSpec> spec) {
+  if (spec.ok())
+    if (auto why = qos_problem(*spec)) return invalid_argument("QoS for " + std::string(topic) + ": " + *why);
+  return spec;
 }
 
 bool wait_until(const std::function<bool()>& done, std::chrono::milliseconds timeout) {

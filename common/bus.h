@@ -147,6 +147,8 @@ class Bus {
   Bus(BusOptions options, std::unique_ptr<detail::Backend> backend)
       : options_(std::move(options)), backend_(std::move(backend)) {}
   Result<QosSpec> resolve(std::string_view topic, TypeId type, const std::optional<QosSpec>& qos) const;
+  Result<QosSpec> resolve_unchecked(std::string_view topic, TypeId type, const std::optional<QosSpec>& qos) const;
+  static Result<QosSpec> checked(std::string_view topic, Result<QosSpec> spec);
 
   BusOptions options_;
   std::unique_ptr<detail::Backend> backend_;

@@ -51,6 +51,19 @@ QosSpec qos_spec(QosProfile profile) {
   return q;
 }
 
+std::optional<std::string> qos_problem(const QosSpec& q) {
+  if (q.max_samples > 0 && q.max_instances > 0 && q.max_samples_per_instance > 0 &&
+      static_cast<int64_t>(q.max_samples) < static_cast<int64_t>(q.max_instances) * q.max_samples_per_instance)
+    return "max_samples (" + std::to_string(q.max_samples) + ") < max_instances (" + std::to_string(q.max_instances) +
+           ") * max_samples_per_instance (" + std::to_string(q.max_samples_per_instance) + ")";
+  if (!q.keep_all && q.depth < 1) return std::string("keep-last depth must be >= 1");
+  if (!q.keep_all && q.max_samples_per_instance > 0 && q.depth > q.max_samples_per_instance)
+    return "depth (" + std::to_string(q.depth) + ") > max_samples_per_instance (" +
+           std::to_string(q.max_samples_per_instance) + ")";
+  if (q.max_blocking_s < 0 || q.heartbeat_period_s <= 0) return std::string("negative or zero time");
+  return std::nullopt;
+}
+
 namespace {
 constexpr std::array<std::pair<QosProfile, std::string_view>, 5> kNames = {{
     {QosProfile::kTransitions, "transitions"},

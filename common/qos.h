@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <string_view>
 
 namespace pianola {
@@ -31,6 +32,9 @@ struct QosSpec {
 };
 
 QosSpec qos_spec(QosProfile profile);
+// Why `spec` is inconsistent (e.g. max_samples < max_instances * max_samples_per_instance), if it is.
+// Both vendors would refuse such QoS; the bus checks it first so the error names the fields.
+std::optional<std::string> qos_problem(const QosSpec& spec);
 std::string_view profile_name(QosProfile profile);
 std::optional<QosProfile> profile_from_name(std::string_view name);
 

@@ -1,0 +1,117 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "common/args.h"
+#include "common/validate.h"
+
+namespace pianola {
+namespace {
+
+Transition good() {
+  Transition t;
+  t.job_id = "j";
+  t.state.assign(kStateDim, 0.0f);
+  t.next_state.assign(kStateDim, 0.0f);
+  t.action.assign(kActionDim, 0.0f);
+  return t;
+}
+
+TEST(Validate, ObservationLayoutAddsUpTo1144) {
+  EXPECT_EQ(kObservationDim, 1144);
+  EXPECT_EQ(kStateDim, 165);
+  EXPECT_EQ(kActionDim, 39);
+}
+
+TEST(Validate, TransitionChecksLengthsFinitenessRangeAndJob) {
+  EXPECT_FALSE(validate(good()).has_value());
+  auto t = good();
+  t.state.pop_back();
+  ASSERT_TRUE(validate(t).has_value());
+  EXPECT_NE(validate(t)->find("state has 164 values, expected 165"), std::string::npos) << *validate(t);
+  t = good();
+  t.next_state[3] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_NE(validate(t).value_or("").find("next_state[3] is not finite"), std::string::npos);
+  t = good();
+  t.action[38] = -1.5f;
+  EXPECT_NE(validate(t).value_or("").find("action[38]"), std::string::npos);
+  t = good();
+  t.reward = std::numeric_limits<float>::infinity();
+  EXPECT_TRUE(validate(t).has_value());
+  t = good();
+  t.job_id.clear();
+  EXPECT_NE(validate(t).value_or("").find("job_id"), std::string::npos);
+}
+
+TEST(Validate, TensorShapeMustMatchValues) {
+  Tensor t{"w", {2, 3}, std::vector<float>(6, 1.0f)};
+  EXPECT_FALSE(validate(t).has_value());
+  t.values.pop_back();
+  EXPECT_NE(validate(t).value_or("").find("shape needs 6"), std::string::npos);
+  PolicyWeights w;
+  w.job_id = "j";
+  w.version = 0;
+  EXPECT_TRUE(validate(w).has_value()) << "version 0 means no weights";
+}
+
+TEST(Validate, NotesOutsideThe88KeysAreInvalid) {
+  Note n{20, 64, 0.0, 1.0};
+  EXPECT_NE(validate(n).value_or("").find("outside the 88 keys"), std::string::npos);
+  n.pitch = 108;
+  EXPECT_FALSE(validate(n).has_value());
+  n.offset_s = -1;
+  EXPECT_TRUE(validate(n).has_value());
+}
+
+TEST(Validate, ManifestChunkCountsMustAgree) {
+  CheckpointManifest m;
+  m.job_id = "j";
+  m.total_bytes = 10;
+  m.chunk_bytes = 4;
+  m.num_chunks = 3;
+  m.chunk_sha256 = {"a", "b", "c"};
+  EXPECT_FALSE(validate(m).has_value());
+  m.num_chunks = 2;
+  m.chunk_sha256 = {"a", "b"};
+  EXPECT_TRUE(validate(m).has_value());
+}
+
+TEST(Args, FlagsDdsOptionsAndErrors) {
+  const std::vector<FlagSpec> flags = {{"count", true, ""}, {"json", false, ""}};
+  std::vector<std::string> words = {"pianola", "topic", "echo", "--count=5", "--json", "--dds", "fastdds",
+                                    "--domain", "17", "pianola/weights"};
+  std::vector<char*> argv;
+  for (auto& w : words) argv.push_back(w.data());
+  auto a = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  EXPECT_EQ(a->positionals(), (std::vector<std::string>{"echo", "pianola/weights"}));
+  EXPECT_EQ(*a->get_int("count", 0, 0, 10), 5);
+  EXPECT_TRUE(a->has("json"));
+  EXPECT_EQ(a->bus_options().vendor, Vendor::kFastDds);
+  EXPECT_EQ(a->bus_options().domain, 17u);
+
+  std::vector<std::string> bad = {"pianola", "x", "--domain", "999"};
+  argv.clear();
+  for (auto& w : bad) argv.push_back(w.data());
+  auto b = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.status().message().find("--domain '999'"), std::string::npos);
+
+  std::vector<std::string> unknown = {"pianola", "x", "--colour", "red"};
+  argv.clear();
+  for (auto& w : unknown) argv.push_back(w.data());
+  auto c = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  ASSERT_FALSE(c.ok());
+  EXPECT_NE(c.status().message().find("unknown flag --colour"), std::string::npos);
+
+  std::vector<std::string> vendor = {"pianola", "x", "--dds", "opendds"};
+  argv.clear();
+  for (auto& w : vendor) argv.push_back(w.data());
+  auto d = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  ASSERT_FALSE(d.ok());
+  EXPECT_NE(d.status().message().find("unknown DDS vendor 'opendds'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace pianola
