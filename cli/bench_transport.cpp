@@ -111,7 +111,7 @@ int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   // Keep the writer alive until the reader has drained (reliable: unacked samples need us).
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  std::this_thread::sleep_for(std::chrono::seconds(6));
   std::printf("{\"written\":%llu,\"seconds\":%.6f}\n", static_cast<unsigned long long>(written), elapsed);
   return 0;
 }
@@ -139,13 +139,13 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
       },
       so);
   if (!sub.ok()) return std::fprintf(stderr, "%s\n", sub.status().message().c_str()), 1;
-  // Done when data stopped for 1.5 s after it started, or the run is long over.
+  // Done when data stopped for 5 s after it started, or the run is long over.
   const auto give_up = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds + 30));
   for (;;) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     std::lock_guard lock(mu);
     const auto now = Clock::now();
-    if (received > 0 && now - last > std::chrono::milliseconds(1500)) break;
+    if (received > 0 && now - last > std::chrono::seconds(5)) break;
     if (now > give_up) break;
   }
   std::lock_guard lock(mu);

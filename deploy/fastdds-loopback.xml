@@ -38,13 +38,6 @@
             </udpv4>
           </locator>
         </initialPeersList>
-        <metatrafficUnicastLocatorList>
-          <locator>
-            <udpv4>
-              <address>127.0.0.1</address>
-            </udpv4>
-          </locator>
-        </metatrafficUnicastLocatorList>
       </builtin>
     </rtps>
   </participant>
