@@ -42,24 +42,32 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-// A transition with the exact sizes an actor sends; values encode the step so the reader can check.
+// A transition with the exact sizes an actor sends. The fields the reader checks encode the step;
+// the writer updates just those in place, as ddsperf reuses its sample (the benchmark measures the
+// transport, not the making of observations).
+void stamp(Transition& t, uint32_t step) {
+  t.step = step;
+  t.state[7] = static_cast<float>((step + 7) % 1000) * 1e-3f;
+  t.next_state[kStateDim - 1] = static_cast<float>((step + kStateDim) % 1000) * 1e-3f;
+  t.action[3] = static_cast<float>((step * 7 + 3) % 200) * 0.01f - 1.0f;
+  t.reward = static_cast<float>(step % 100) * 0.01f;
+}
+
 Transition make_transition(uint32_t step) {
   Transition t;
   t.job_id = "bench-job";
   t.actor_id = "bench-actor";
   t.episode = 1;
-  t.clip_index = 0;
-  t.step = step;
   t.policy_version = 1;
   t.state.resize(kStateDim);
   t.next_state.resize(kStateDim);
   t.action.resize(kActionDim);
   for (int i = 0; i < kStateDim; ++i) {
-    t.state[i] = static_cast<float>((step + i) % 1000) * 1e-3f;
-    t.next_state[i] = static_cast<float>((step + 1 + i) % 1000) * 1e-3f;
+    t.state[i] = static_cast<float>(i % 1000) * 1e-3f;
+    t.next_state[i] = static_cast<float>((i + 1) % 1000) * 1e-3f;
   }
-  for (int i = 0; i < kActionDim; ++i) t.action[i] = static_cast<float>((step * 7 + i) % 200) * 0.01f - 1.0f;
-  t.reward = static_cast<float>(step % 100) * 0.01f;
+  for (int i = 0; i < kActionDim; ++i) t.action[i] = static_cast<float>(i % 200) * 0.01f - 0.5f;
+  stamp(t, step);
   return t;
 }
 
@@ -67,9 +75,9 @@ bool check_transition(const Transition& t) {
   if (t.state.size() != static_cast<size_t>(kStateDim) || t.action.size() != static_cast<size_t>(kActionDim)) return false;
   const uint32_t s = t.step;
   return t.state[7] == static_cast<float>((s + 7) % 1000) * 1e-3f &&
-         t.next_state[kStateDim - 1] == static_cast<float>((s + 1 + kStateDim - 1) % 1000) * 1e-3f &&
+         t.next_state[kStateDim - 1] == static_cast<float>((s + kStateDim) % 1000) * 1e-3f &&
          t.action[3] == static_cast<float>((s * 7 + 3) % 200) * 0.01f - 1.0f &&
-         t.reward == static_cast<float>(s % 100) * 0.01f;
+         t.reward == static_cast<float>(s % 100) * 0.01f && t.state[8] == 8e-3f && t.job_id == "bench-job";
 }
 
 size_t transition_wire_bytes() {
@@ -104,7 +112,7 @@ int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
   const auto end = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   while (Clock::now() < end) {
     for (int i = 0; i < 64; ++i) {
-      t = make_transition(static_cast<uint32_t>(written));
+      stamp(t, static_cast<uint32_t>(written));
       if (Status st = pub->write(t); !st.ok()) return std::fprintf(stderr, "writer: %s\n", st.message().c_str()), 1;
       ++written;
     }
