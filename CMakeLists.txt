@@ -18,11 +18,6 @@ target_compile_options(pianola_warnings INTERFACE -Wall -Wextra -Wpedantic -Wsha
 if(PIANOLA_WERROR)
   target_compile_options(pianola_warnings INTERFACE -Werror)
 endif()
-# GCC 12 at -O3 reports -Wrestrict inside libstdc++'s std::string operator+ (GCC bug 105329, a false
-# positive fixed in GCC 13); it fires on ordinary string concatenation in our code.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  target_compile_options(pianola_warnings INTERFACE -Wno-restrict)
-endif()
 if(PIANOLA_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)

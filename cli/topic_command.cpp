@@ -54,6 +54,22 @@ QosSpec monitor_qos(const TopicSpec& spec) {
   return q;
 }
 
+Result<std::unique_ptr<Bus>> open_tool_bus(const Args& args) {
+  BusOptions bo = args.bus_options();
+  bo.participant_name = "pianola-topic";
+  return Bus::open(bo);
+}
+
+// Subscribes to any pianola topic with a monitoring QoS; `on_sample` gets the decoded message.
+Result<Subscription> subscribe_any(Bus& bus, const TopicSpec& spec,
+                                   std::function<void(TypeId, const void*)> on_sample) {
+  return dispatch_type(spec.type, [&]<class T>() {
+    SubscribeOptions<T> so;
+    so.qos = monitor_qos(spec);
+    return bus.subscribe<T>(spec.name, [on_sample](const T& sample) { on_sample(TypeTraits<T>::kId, &sample); }, so);
+  });
+}
+
 int list_known(bool json) {
   if (json) {
     std::printf("[");
@@ -77,9 +93,8 @@ int list_known(bool json) {
 int list_discovered(const Args& args) {
   auto wait = args.get_double("wait", 2.0);
   if (!wait.ok()) return fail(wait.status());
-  BusOptions bo = args.bus_options();
-  bo.participant_name = "pianola-topic";
-  auto bus = Bus::open(bo);
+  const BusOptions& bo = args.bus_options();
+  auto bus = open_tool_bus(args);
   if (!bus.ok()) return fail(bus.status());
   ShutdownSignal stop;
   (*bus)->discovered_endpoints();  // starts listening to discovery
@@ -126,9 +141,7 @@ int echo(const Args& args, const TopicSpec& spec) {
   auto timeout = args.get_double("timeout", 0);
   if (!count.ok()) return fail(count.status());
   if (!timeout.ok()) return fail(timeout.status());
-  BusOptions bo = args.bus_options();
-  bo.participant_name = "pianola-topic";
-  auto bus = Bus::open(bo);
+  auto bus = open_tool_bus(args);
   if (!bus.ok()) return fail(bus.status());
   ShutdownSignal stop;
   std::mutex mu;
@@ -136,22 +149,15 @@ int echo(const Args& args, const TopicSpec& spec) {
   JsonOptions jo;
   jo.max_array = args.has("full") || args.has("json") ? -1 : 8;
   const bool json = args.has("json");
-  auto sub = dispatch_type(spec.type, [&]<class T>() {
-    SubscribeOptions<T> so;
-    so.qos = monitor_qos(spec);
-    return (*bus)->subscribe<T>(
-        spec.name,
-        [&](const T& sample) {
-          std::lock_guard lock(mu);
-          if (*count > 0 && seen >= static_cast<uint64_t>(*count)) return;
-          const std::string line = to_json(sample, jo);
-          if (json) std::printf("%s\n", line.c_str());
-          else std::printf("--- %s #%llu\n%s\n", std::string(spec.name).c_str(),
-                           static_cast<unsigned long long>(seen + 1), line.c_str());
-          std::fflush(stdout);
-          if (++seen == static_cast<uint64_t>(*count)) stop.trigger();
-        },
-        so);
+  auto sub = subscribe_any(**bus, spec, [&](TypeId type, const void* sample) {
+    std::lock_guard lock(mu);
+    if (*count > 0 && seen >= static_cast<uint64_t>(*count)) return;
+    const std::string line = to_json(type, sample, jo);
+    if (json) std::printf("%s\n", line.c_str());
+    else std::printf("--- %s #%llu\n%s\n", std::string(spec.name).c_str(), static_cast<unsigned long long>(seen + 1),
+                     line.c_str());
+    std::fflush(stdout);
+    if (++seen == static_cast<uint64_t>(*count)) stop.trigger();
   });
   if (!sub.ok()) return fail(sub.status());
   const auto start = std::chrono::steady_clock::now();
@@ -173,25 +179,16 @@ int hz(const Args& args, const TopicSpec& spec) {
   if (!count.ok()) return fail(count.status());
   if (!window.ok()) return fail(window.status());
   if (!timeout.ok()) return fail(timeout.status());
-  BusOptions bo = args.bus_options();
-  bo.participant_name = "pianola-topic";
-  auto bus = Bus::open(bo);
+  auto bus = open_tool_bus(args);
   if (!bus.ok()) return fail(bus.status());
   ShutdownSignal stop;
   std::mutex mu;
   std::vector<std::chrono::steady_clock::time_point> arrivals;  // within the window
   uint64_t total = 0;
-  auto sub = dispatch_type(spec.type, [&]<class T>() {
-    SubscribeOptions<T> so;
-    so.qos = monitor_qos(spec);
-    return (*bus)->subscribe<T>(
-        spec.name,
-        [&](const T&) {
-          std::lock_guard lock(mu);
-          arrivals.push_back(std::chrono::steady_clock::now());
-          ++total;
-        },
-        so);
+  auto sub = subscribe_any(**bus, spec, [&](TypeId, const void*) {
+    std::lock_guard lock(mu);
+    arrivals.push_back(std::chrono::steady_clock::now());
+    ++total;
   });
   if (!sub.ok()) return fail(sub.status());
   const auto start = std::chrono::steady_clock::now();

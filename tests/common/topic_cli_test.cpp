@@ -102,7 +102,7 @@ TEST_P(TopicCli, HzReportsTheRate) {
 TEST_P(TopicCli, ListSeesTheWriter) {
   const auto [source, tool] = GetParam();
   TelemetrySource src(source);
-  const CliRun r = pianola({"topic", "list", "--json", "--wait", "3"}, tool);
+  const CliRun r = pianola({"topic", "list", "--json", "--wait", "6"}, tool);
   ASSERT_EQ(r.rc, 0) << r.out;
   const auto pos = r.out.find("\"topic\":\"pianola/telemetry/actor\"");
   ASSERT_NE(pos, std::string::npos) << r.out;

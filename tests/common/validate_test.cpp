@@ -77,13 +77,16 @@ TEST(Validate, ManifestChunkCountsMustAgree) {
   EXPECT_TRUE(validate(m).has_value());
 }
 
-TEST(Args, FlagsDdsOptionsAndErrors) {
+Result<Args> parse_words(std::vector<std::string> words) {
   const std::vector<FlagSpec> flags = {{"count", true, ""}, {"json", false, ""}};
-  std::vector<std::string> words = {"pianola", "topic", "echo", "--count=5", "--json", "--dds", "fastdds",
-                                    "--domain", "17", "pianola/weights"};
   std::vector<char*> argv;
   for (auto& w : words) argv.push_back(w.data());
-  auto a = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  return Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+}
+
+TEST(Args, FlagsDdsOptionsAndErrors) {
+  auto a = parse_words({"pianola", "topic", "echo", "--count=5", "--json", "--dds", "fastdds", "--domain", "17",
+                        "pianola/weights"});
   ASSERT_TRUE(a.ok()) << a.status().message();
   EXPECT_EQ(a->positionals(), (std::vector<std::string>{"echo", "pianola/weights"}));
   EXPECT_EQ(*a->get_int("count", 0, 0, 10), 5);
@@ -91,26 +94,21 @@ TEST(Args, FlagsDdsOptionsAndErrors) {
   EXPECT_EQ(a->bus_options().vendor, Vendor::kFastDds);
   EXPECT_EQ(a->bus_options().domain, 17u);
 
-  std::vector<std::string> bad = {"pianola", "x", "--domain", "999"};
-  argv.clear();
-  for (auto& w : bad) argv.push_back(w.data());
-  auto b = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  auto b = parse_words({"pianola", "x", "--domain", "999"});
   ASSERT_FALSE(b.ok());
   EXPECT_NE(b.status().message().find("--domain '999'"), std::string::npos);
 
-  std::vector<std::string> unknown = {"pianola", "x", "--colour", "red"};
-  argv.clear();
-  for (auto& w : unknown) argv.push_back(w.data());
-  auto c = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  auto c = parse_words({"pianola", "x", "--colour", "red"});
   ASSERT_FALSE(c.ok());
   EXPECT_NE(c.status().message().find("unknown flag --colour"), std::string::npos);
 
-  std::vector<std::string> vendor = {"pianola", "x", "--dds", "opendds"};
-  argv.clear();
-  for (auto& w : vendor) argv.push_back(w.data());
-  auto d = Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+  auto d = parse_words({"pianola", "x", "--dds", "opendds"});
   ASSERT_FALSE(d.ok());
   EXPECT_NE(d.status().message().find("unknown DDS vendor 'opendds'"), std::string::npos);
+
+  auto e = parse_words({"pianola", "x", "--json=yes"});
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.status().message().find("takes no value"), std::string::npos);
 }
 
 }  // namespace
