@@ -2,17 +2,24 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 # Each test binary gets its own DDS domain, so binaries running in parallel never see each other.
+# Tests that use pianola's real topic names (not private ones) share them within a domain: those
+# binaries pass SERIAL so ctest never runs two of their cases at once.
 function(pianola_test name domain)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "" "" ${ARGN})
+  add_executable(${name} ${T_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE pianola_common GTest::gtest GTest::gtest_main pianola_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE PIANOLA_TEST_DOMAIN=${domain}
                                              PIANOLA_BINARY="$<TARGET_FILE:pianola>")
   add_dependencies(${name} pianola)
-  gtest_discover_tests(${name} PROPERTIES TIMEOUT 180 DISCOVERY_TIMEOUT 60)
+  set(serial FALSE)
+  if(T_SERIAL)
+    set(serial TRUE)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES TIMEOUT 180 RUN_SERIAL ${serial} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp)
 pianola_test(common_bus_roundtrip_test 61 common/bus_roundtrip_test.cpp)
 pianola_test(common_bus_delivery_test 62 common/bus_delivery_test.cpp)
-pianola_test(common_topic_cli_test 63 common/topic_cli_test.cpp)
+pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)
