@@ -88,9 +88,6 @@ size_t transition_wire_bytes() {
 // What sending the full observation pair and the action as floats would cost.
 constexpr size_t kNaiveTransitionBytes = (2 * kObservationDim + kActionDim) * sizeof(float);
 
-// Transitions profile with more room for bursts of the benchmark.
-QosSpec bench_qos() { return qos_spec(QosProfile::kTransitions); }
-
 double number_after(const std::string& text, const std::string& key) {
   const auto pos = text.find("\"" + key + "\":");
   if (pos == std::string::npos) return -1;
@@ -102,7 +99,7 @@ double number_after(const std::string& text, const std::string& key) {
 int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
   auto bus = Bus::open(bo);
   if (!bus.ok()) return std::fprintf(stderr, "%s\n", bus.status().message().c_str()), 1;
-  auto pub = (*bus)->publisher<Transition>(topic, bench_qos());
+  auto pub = (*bus)->publisher<Transition>(topic, qos_spec(QosProfile::kTransitions));
   if (!pub.ok()) return std::fprintf(stderr, "%s\n", pub.status().message().c_str()), 1;
   if (!pub->wait_for_readers(1, std::chrono::seconds(20))) return std::fprintf(stderr, "writer: no reader matched\n"), 1;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the reader's side of the match settle
@@ -132,7 +129,7 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
   int64_t last_step = -1;
   Clock::time_point first{}, last{};
   SubscribeOptions<Transition> so;
-  so.qos = bench_qos();
+  so.qos = qos_spec(QosProfile::kTransitions);
   auto sub = (*bus)->subscribe<Transition>(
       topic,
       [&](const Transition& t) {
