@@ -27,9 +27,11 @@ find_package(Threads REQUIRED)
 find_package(CycloneDDS REQUIRED)
 find_package(fastcdr REQUIRED)
 find_package(fastrtps 2.9 REQUIRED)
+find_package(mujoco 2.2 REQUIRED)
 
 add_subdirectory(idl)
 add_subdirectory(common)
+add_subdirectory(actors)
 add_subdirectory(cli)
 
 if(PIANOLA_BUILD_TESTS)

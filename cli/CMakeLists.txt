@@ -1,6 +1,6 @@
 # cli: the `pianola` command (thin main) and the DDS tools every deployment needs.
-add_library(pianola_commands STATIC topic_command.cpp bench_transport.cpp)
-target_link_libraries(pianola_commands PUBLIC pianola_common PRIVATE pianola_warnings)
+add_library(pianola_commands STATIC topic_command.cpp bench_transport.cpp song_command.cpp env_command.cpp bench_env.cpp)
+target_link_libraries(pianola_commands PUBLIC pianola_common PRIVATE pianola_music pianola_env pianola_warnings)
 
 add_executable(pianola main.cpp)
 target_compile_definitions(pianola PRIVATE PIANOLA_VERSION="${PROJECT_VERSION}")

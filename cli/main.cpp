@@ -11,7 +11,8 @@ std::vector<pianola::Command> all_commands() {
   return {
       pianola::topic_command(),
       pianola::bench_command(),
-
+      pianola::song_command(),
+      pianola::env_command(),
   };
 }
 

@@ -5,12 +5,13 @@ include(GoogleTest)
 # Tests that use pianola's real topic names (not private ones) share them within a domain: those
 # binaries pass SERIAL so ctest never runs two of their cases at once.
 function(pianola_test name domain)
-  cmake_parse_arguments(T "SERIAL" "" "" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "" "LIBS" ${ARGN})
   add_executable(${name} ${T_UNPARSED_ARGUMENTS})
-  target_link_libraries(${name} PRIVATE pianola_common GTest::gtest GTest::gtest_main pianola_warnings)
+  target_link_libraries(${name} PRIVATE pianola_common ${T_LIBS} GTest::gtest GTest::gtest_main pianola_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE PIANOLA_TEST_DOMAIN=${domain}
-                                             PIANOLA_BINARY="$<TARGET_FILE:pianola>")
+                                             PIANOLA_BINARY="$<TARGET_FILE:pianola>"
+                                             PIANOLA_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   add_dependencies(${name} pianola)
   set(serial FALSE)
   if(T_SERIAL)
@@ -23,3 +24,9 @@ pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp com
 pianola_test(common_bus_roundtrip_test 61 common/bus_roundtrip_test.cpp)
 pianola_test(common_bus_delivery_test 62 common/bus_delivery_test.cpp)
 pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)
+
+# actors/: music (MIDI, trajectories), the assignment solver, hand and piano models, the task.
+pianola_test(actors_music_test 0 actors/music_test.cpp LIBS pianola_music)
+pianola_test(actors_assignment_test 0 actors/assignment_test.cpp LIBS pianola_env)
+pianola_test(actors_hands_test 0 actors/hands_test.cpp LIBS pianola_env)
+pianola_test(actors_env_test 0 actors/env_test.cpp LIBS pianola_env pianola_music)
