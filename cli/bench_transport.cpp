@@ -15,7 +15,7 @@
 #include <regex>
 #include <thread>
 
-#include "cli/commands.h"
+#include "cli/bench.h"
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/dds_config.h"
@@ -324,15 +324,9 @@ int run_bench_transport(int argc, char** argv) {
   return all_ok ? 0 : 1;
 }
 
-int run_bench(int argc, char** argv) {
-  if (argc >= 3 && std::string(argv[2]) == "transport") return run_bench_transport(argc, argv);
-  if (argc >= 3 && std::string(argv[2]) == "transport-peer") return run_peer(argc, argv);
-  std::fprintf(stderr, "usage: pianola bench transport [--help]\n");
-  return 2;
-}
-
 }  // namespace
 
-Command bench_command() { return {"bench", "benchmarks (transport)", &run_bench}; }
+int bench_transport_main(int argc, char** argv) { return run_bench_transport(argc, argv); }
+int bench_transport_peer_main(int argc, char** argv) { return run_peer(argc, argv); }
 
 }  // namespace pianola

@@ -27,6 +27,6 @@ pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)
 
 # actors/: music (MIDI, trajectories), the assignment solver, hand and piano models, the task.
 pianola_test(actors_music_test 0 actors/music_test.cpp LIBS pianola_music)
-pianola_test(actors_assignment_test 0 actors/assignment_test.cpp LIBS pianola_env)
+pianola_test(actors_assignment_test 0 actors/assignment_test.cpp actors/metrics_test.cpp LIBS pianola_env)
 pianola_test(actors_hands_test 0 actors/hands_test.cpp LIBS pianola_env)
 pianola_test(actors_env_test 0 actors/env_test.cpp LIBS pianola_env pianola_music)

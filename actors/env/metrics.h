@@ -6,6 +6,7 @@
 #pragma once
 
 #include <bitset>
+#include <cstddef>
 #include <cstdint>
 
 namespace pianola::env {
@@ -16,8 +17,8 @@ struct StepScore {
   double f1 = 1;
 };
 
-// One step's score for `keys` keys.
-template <size_t N>
+// One step's score for an N-key problem (N = 88 keys, or 1 for the pedal).
+template <std::size_t N>
 StepScore score_step(const std::bitset<N>& goal, const std::bitset<N>& pressed) {
   const auto tp = static_cast<double>((goal & pressed).count());
   const auto fp = static_cast<double>((~goal & pressed).count());
@@ -39,7 +40,7 @@ struct EpisodeMetrics {
 class MetricsAccumulator {
  public:
   void reset() { *this = MetricsAccumulator(); }
-  template <size_t N>
+  template <std::size_t N>
   void add(const std::bitset<N>& goal, const std::bitset<N>& pressed, bool sustain_goal, bool sustain_pressed) {
     const StepScore k = score_step(goal, pressed);
     const StepScore s = score_step(std::bitset<1>(sustain_goal), std::bitset<1>(sustain_pressed));

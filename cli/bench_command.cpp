@@ -1,0 +1,28 @@
+// `pianola bench VERB`: benchmarks that print their figures as ratios against a baseline measured
+// in the same run.
+#include <cstdio>
+#include <string>
+
+#include "cli/bench.h"
+#include "cli/commands.h"
+
+namespace pianola {
+namespace {
+
+int run_bench(int argc, char** argv) {
+  const std::string verb = argc >= 3 ? argv[2] : "";
+  if (verb == "transport") return bench_transport_main(argc, argv);
+  if (verb == "transport-peer") return bench_transport_peer_main(argc, argv);
+  if (verb == "env") return bench_env_main(argc, argv);
+  std::fprintf(stderr,
+               "usage: pianola bench transport|env [--json] [--help]\n"
+               "  transport  transitions/s over DDS for every vendor pairing, against ddsperf\n"
+               "  env        piano env control steps/s on one core, against raw MuJoCo stepping\n");
+  return 2;
+}
+
+}  // namespace
+
+Command bench_command() { return {"bench", "benchmarks (transport, env)", &run_bench}; }
+
+}  // namespace pianola
