@@ -2,3 +2,4 @@
 # windows with it); env/ is the MuJoCo piano task.
 add_subdirectory(music)
 add_subdirectory(env)
+add_subdirectory(policy)

@@ -12,13 +12,16 @@ file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc.tmp
 configure_file(${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc.tmp ${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc COPYONLY)
 
 add_library(pianola_common STATIC
+  archive.cpp
   args.cpp
+  checkpoint_transport.cpp
   bus.cpp
   dds_config.cpp
   json.cpp
   log.cpp
   process.cpp
   qos.cpp
+  sha256.cpp
   shutdown.cpp
   topics.cpp
   validate.cpp

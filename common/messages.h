@@ -62,6 +62,9 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2 }
   F(std::string, request_id) F(std::string, worker_id) F(std::string, lease_id) F(std::string, job_id) \
   F(JobKind, kind) F(WorkerRole, role) F(Song, song_spec) F(Clip, clip_spec) F(uint64_t, seed)       \
   F(std::string, config_json) F(uint64_t, resume_checkpoint_version) F(double, lease_timeout_s)
+#define PIANOLA_FIELDS_JobSpec(F)                                                            \
+  F(std::string, job_id) F(JobKind, kind) F(Song, song_spec) F(Clip, clip_spec) F(uint64_t, seed) \
+  F(std::string, config) F(uint32_t, max_policy_lag) F(std::string, owner)
 #define PIANOLA_FIELDS_Heartbeat(F)                                                            \
   F(std::string, worker_id) F(WorkerRole, role) F(std::vector<std::string>, lease_ids)          \
   F(double, unix_s) F(std::string, host)
@@ -93,7 +96,7 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2 }
 #define PIANOLA_MESSAGE_TYPES(M)                                                                   \
   M(Note) M(SustainEvent) M(Song) M(Clip) M(Transition) M(RewardTerms) M(EpisodeStats) M(Tensor)    \
   M(PolicyWeights) M(CheckpointManifest) M(CheckpointChunk) M(LeaseRequest) M(LeaseGrant)           \
-  M(Heartbeat) M(JobResult) M(QueueSubmission) M(SongRejection) M(SubmissionReply)                  \
+  M(JobSpec) M(Heartbeat) M(JobResult) M(QueueSubmission) M(SongRejection) M(SubmissionReply)                  \
   M(ControlRequest) M(ControlReply) M(LearnerTelemetry) M(ActorTelemetry)
 
 #define PIANOLA_DECLARE_FIELD(type, name) type name{};

@@ -18,6 +18,8 @@ constexpr std::array kTopics = {
     TopicSpec{topics::kCheckpointChunks, TypeId::kCheckpointChunk, P::kCheckpoints,
               "learner, store -> anyone: hashed checkpoint chunks"},
     TopicSpec{topics::kSongs, TypeId::kSong, P::kWeights, "scheduler -> workers: songs by id"},
+    TopicSpec{topics::kJobs, TypeId::kJobSpec, P::kWeights,
+              "job owner (learner, scheduler) -> actors: song, clip, seed and config of a job"},
     TopicSpec{topics::kLeaseRequests, TypeId::kLeaseRequest, P::kControl,
               "workers -> scheduler: asking for work"},
     TopicSpec{topics::kLeaseGrants, TypeId::kLeaseGrant, P::kControl,

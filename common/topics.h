@@ -26,6 +26,7 @@ inline constexpr std::string_view kWeights = "pianola/weights";
 inline constexpr std::string_view kCheckpointManifests = "pianola/checkpoint/manifests";
 inline constexpr std::string_view kCheckpointChunks = "pianola/checkpoint/chunks";
 inline constexpr std::string_view kSongs = "pianola/songs";
+inline constexpr std::string_view kJobs = "pianola/jobs";
 inline constexpr std::string_view kLeaseRequests = "pianola/lease/requests";
 inline constexpr std::string_view kLeaseGrants = "pianola/lease/grants";
 inline constexpr std::string_view kHeartbeats = "pianola/heartbeats";

@@ -105,6 +105,13 @@ Invalid validate(const LeaseGrant& g) {
   return std::nullopt;
 }
 
+Invalid validate(const JobSpec& j) {
+  if (auto e = require_id("job_id", j.job_id)) return e;
+  if (auto e = validate(j.song_spec)) return e;
+  if (auto e = validate(j.clip_spec)) return e;
+  return std::nullopt;
+}
+
 Invalid validate(const QueueSubmission& q) {
   if (auto e = require_id("request_id", q.request_id)) return e;
   return std::nullopt;

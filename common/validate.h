@@ -28,6 +28,7 @@ Invalid validate(const PolicyWeights& w);
 Invalid validate(const CheckpointManifest& m);
 Invalid validate(const CheckpointChunk& c);
 Invalid validate(const LeaseGrant& g);
+Invalid validate(const JobSpec& j);
 Invalid validate(const QueueSubmission& q);
 
 }  // namespace pianola

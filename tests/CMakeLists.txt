@@ -30,3 +30,12 @@ pianola_test(actors_music_test 0 actors/music_test.cpp LIBS pianola_music)
 pianola_test(actors_assignment_test 0 actors/assignment_test.cpp actors/metrics_test.cpp LIBS pianola_env)
 pianola_test(actors_hands_test 0 actors/hands_test.cpp LIBS pianola_env)
 pianola_test(actors_env_test 0 actors/env_test.cpp LIBS pianola_env pianola_music)
+
+# common/: archives, hashes, checkpoints over DDS.
+pianola_test(common_archive_test 0 common/archive_test.cpp)
+pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
+
+# actors/policy and learner/: the Eigen policy, DroQ, replay, rate limiting.
+pianola_test(actors_policy_test 0 actors/policy_test.cpp LIBS pianola_policy)
+pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
+             LIBS pianola_learner pianola_policy)
