@@ -3,3 +3,4 @@
 add_subdirectory(music)
 add_subdirectory(env)
 add_subdirectory(policy)
+add_subdirectory(worker)

@@ -5,6 +5,7 @@
 
 #include "cli/bench.h"
 #include "cli/commands.h"
+#include "common/process.h"
 
 namespace pianola {
 namespace {
@@ -14,15 +15,21 @@ int run_bench(int argc, char** argv) {
   if (verb == "transport") return bench_transport_main(argc, argv);
   if (verb == "transport-peer") return bench_transport_peer_main(argc, argv);
   if (verb == "env") return bench_env_main(argc, argv);
+  if (verb == "learner") {  // needs libtorch: lives in pianola-learner
+    const Status st = exec_sibling("pianola-learner", argv);
+    std::fprintf(stderr, "pianola bench: %s\n", st.message().c_str());
+    return 1;
+  }
   std::fprintf(stderr,
-               "usage: pianola bench transport|env [--json] [--help]\n"
+               "usage: pianola bench transport|env|learner [--json] [--help]\n"
                "  transport  transitions/s over DDS for every vendor pairing, against ddsperf\n"
-               "  env        piano env control steps/s on one core, against raw MuJoCo stepping\n");
+               "  env        piano env control steps/s on one core, against raw MuJoCo stepping\n"
+               "  learner    DroQ updates/s and FLOP/s, against a large single-thread GEMM\n");
   return 2;
 }
 
 }  // namespace
 
-Command bench_command() { return {"bench", "benchmarks (transport, env)", &run_bench}; }
+Command bench_command() { return {"bench", "benchmarks (transport, env, learner)", &run_bench}; }
 
 }  // namespace pianola

@@ -4,8 +4,6 @@
 // Each measurement runs a writer and a reader as separate processes (this binary, hidden verb
 // `bench transport-peer`), so the figures include what a real actor -> learner link pays:
 // conversion to wire types, serialization, loopback UDP, deserialization, validation.
-#include <unistd.h>
-
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +12,7 @@
 #include <mutex>
 #include <regex>
 #include <thread>
+#include <unistd.h>
 
 #include "cli/bench.h"
 #include "common/args.h"
@@ -72,7 +71,8 @@ Transition make_transition(uint32_t step) {
 }
 
 bool check_transition(const Transition& t) {
-  if (t.state.size() != static_cast<size_t>(kStateDim) || t.action.size() != static_cast<size_t>(kActionDim)) return false;
+  if (t.state.size() != static_cast<size_t>(kStateDim) || t.action.size() != static_cast<size_t>(kActionDim))
+    return false;
   const uint32_t s = t.step;
   return t.state[7] == static_cast<float>((s + 7) % 1000) * 1e-3f &&
          t.next_state[kStateDim - 1] == static_cast<float>((s + kStateDim) % 1000) * 1e-3f &&
@@ -101,7 +101,8 @@ int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
   if (!bus.ok()) return std::fprintf(stderr, "%s\n", bus.status().message().c_str()), 1;
   auto pub = (*bus)->publisher<Transition>(topic, qos_spec(QosProfile::kTransitions));
   if (!pub.ok()) return std::fprintf(stderr, "%s\n", pub.status().message().c_str()), 1;
-  if (!pub->wait_for_readers(1, std::chrono::seconds(20))) return std::fprintf(stderr, "writer: no reader matched\n"), 1;
+  if (!pub->wait_for_readers(1, std::chrono::seconds(20)))
+    return std::fprintf(stderr, "writer: no reader matched\n"), 1;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the reader's side of the match settle
   Transition t = make_transition(0);
   uint64_t written = 0;
@@ -145,7 +146,8 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
       so);
   if (!sub.ok()) return std::fprintf(stderr, "%s\n", sub.status().message().c_str()), 1;
   // Done when data stopped for 5 s after it started, or the run is long over.
-  const auto give_up = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds + 30));
+  const auto give_up =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds + 30));
   for (;;) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
     std::lock_guard lock(mu);
@@ -192,10 +194,10 @@ PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor re
   const std::string exe = self_executable();
   const std::string topic = "bench/transitions/" + std::to_string(::getpid()) + "/" + name;
   auto peer = [&](const char* role, Vendor v) {
-    return ChildProcess::spawn({exe, "bench", "transport-peer", "--role", role, "--topic", topic, "--seconds",
-                                std::to_string(seconds), "--dds", std::string(vendor_name(v)), "--domain",
-                                std::to_string(domain)},
-                               {{}, true});
+    return ChildProcess::spawn(
+        {exe, "bench", "transport-peer", "--role", role, "--topic", topic, "--seconds", std::to_string(seconds),
+         "--dds", std::string(vendor_name(v)), "--domain", std::to_string(domain)},
+        {{}, true});
   };
   auto reader = peer("reader", reader_vendor);
   if (!reader.ok()) return r.error = reader.status().message(), r;
@@ -277,12 +279,18 @@ int run_bench_transport(int argc, char** argv) {
   const bool json = args->has("json");
   const size_t wire_bytes = transition_wire_bytes();
 
-  if (!json) std::printf("payload: %zu bytes per transition on the wire (CDR), %zu as full obs+next_obs+action floats\n",
-                         wire_bytes, kNaiveTransitionBytes);
+  if (!json)
+    std::printf("payload: %zu bytes per transition on the wire (CDR), %zu as full obs+next_obs+action floats\n",
+                wire_bytes, kNaiveTransitionBytes);
   const PathResult base = measure_ddsperf(domain, *seconds, wire_bytes);
-  if (!json) std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", "ddsperf (baseline)", base.per_s, base.mb_per_s,
-                         base.ok ? "" : base.error.c_str());
-  struct Spec { const char* code; const char* label; Vendor w, r; };
+  if (!json)
+    std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", "ddsperf (baseline)", base.per_s, base.mb_per_s,
+                base.ok ? "" : base.error.c_str());
+  struct Spec {
+    const char* code;
+    const char* label;
+    Vendor w, r;
+  };
   const Spec specs[] = {{"cc", "cyclone->cyclone", Vendor::kCyclone, Vendor::kCyclone},
                         {"ff", "fastdds->fastdds", Vendor::kFastDds, Vendor::kFastDds},
                         {"cf", "cyclone->fastdds", Vendor::kCyclone, Vendor::kFastDds},
@@ -294,7 +302,8 @@ int run_bench_transport(int argc, char** argv) {
     PathResult pr = measure_path(s.code, s.w, s.r, domain, *seconds, wire_bytes);
     pr.name = s.label;
     rate[s.code] = pr.per_s;
-    if (!json) std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", s.label, pr.per_s, pr.mb_per_s, pr.ok ? "" : pr.error.c_str());
+    if (!json)
+      std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", s.label, pr.per_s, pr.mb_per_s, pr.ok ? "" : pr.error.c_str());
     results.push_back(pr);
   }
   const double cc = rate.count("cc") ? rate["cc"] : 0;
@@ -303,22 +312,25 @@ int run_bench_transport(int argc, char** argv) {
   bool all_ok = base.ok;
   for (const auto& pr : results) all_ok = all_ok && pr.ok;
   if (json) {
-    std::printf("{\"payload_bytes\":%zu,\"naive_bytes\":%zu,\"bytes_ratio\":%.4f,\"baseline\":{\"name\":\"ddsperf\",\"per_s\":%.1f,\"mb_per_s\":%.2f,\"ok\":%s},\"paths\":[",
-                wire_bytes, kNaiveTransitionBytes, bytes_ratio, base.per_s, base.mb_per_s, base.ok ? "true" : "false");
+    std::printf(
+        "{\"payload_bytes\":%zu,\"naive_bytes\":%zu,\"bytes_ratio\":%.4f,\"baseline\":{\"name\":\"ddsperf\",\"per_s\":%"
+        ".1f,\"mb_per_s\":%.2f,\"ok\":%s},\"paths\":[",
+        wire_bytes, kNaiveTransitionBytes, bytes_ratio, base.per_s, base.mb_per_s, base.ok ? "true" : "false");
     for (size_t i = 0; i < results.size(); ++i) {
       const auto& pr = results[i];
-      std::printf("%s{\"name\":%s,\"per_s\":%.1f,\"mb_per_s\":%.2f,\"written\":%llu,\"received\":%llu,\"ok\":%s,\"ratio_to_ddsperf\":%.3f,\"ratio_to_cyclone\":%.3f%s}",
-                  i ? "," : "", json_quote(pr.name).c_str(), pr.per_s, pr.mb_per_s,
-                  static_cast<unsigned long long>(pr.written), static_cast<unsigned long long>(pr.received),
-                  pr.ok ? "true" : "false", base.per_s > 0 ? pr.per_s / base.per_s : 0, cc > 0 ? pr.per_s / cc : 0,
-                  pr.ok ? "" : (",\"error\":" + json_quote(pr.error)).c_str());
+      std::printf(
+          "%s{\"name\":%s,\"per_s\":%.1f,\"mb_per_s\":%.2f,\"written\":%llu,\"received\":%llu,\"ok\":%s,\"ratio_to_"
+          "ddsperf\":%.3f,\"ratio_to_cyclone\":%.3f%s}",
+          i ? "," : "", json_quote(pr.name).c_str(), pr.per_s, pr.mb_per_s, static_cast<unsigned long long>(pr.written),
+          static_cast<unsigned long long>(pr.received), pr.ok ? "true" : "false",
+          base.per_s > 0 ? pr.per_s / base.per_s : 0, cc > 0 ? pr.per_s / cc : 0,
+          pr.ok ? "" : (",\"error\":" + json_quote(pr.error)).c_str());
     }
     std::printf("],\"ratio_cyclone_to_ddsperf\":%.3f}\n", ratio_cc);
   } else {
     std::printf("\ncyclone / ddsperf: %.2f (target >= 0.80)\n", ratio_cc);
     for (const char* code : {"ff", "cf", "fc"})
-      if (rate.count(code) && cc > 0)
-        std::printf("%s / cyclone: %.2f (target >= 0.50)\n", code, rate[code] / cc);
+      if (rate.count(code) && cc > 0) std::printf("%s / cyclone: %.2f (target >= 0.50)\n", code, rate[code] / cc);
     std::printf("bytes per transition / naive: %.3f (target <= 0.25)\n", bytes_ratio);
   }
   return all_ok ? 0 : 1;

@@ -7,7 +7,11 @@ namespace pianola {
 
 Command topic_command();
 Command bench_command();
-Command song_command();  // song_command.cpp: pianola song inspect
-Command env_command();   // env_command.cpp: pianola env info
+Command song_command();   // song_command.cpp: pianola song inspect
+Command env_command();    // env_command.cpp: pianola env info
+Command ckpt_command();   // ckpt_command.cpp: pianola ckpt list | pull | serve
+Command actor_command();  // actor_command.cpp: pianola actor
+Command train_command();  // train_command.cpp: pianola train
+Command eval_command();   // eval_command.cpp: pianola eval
 
 }  // namespace pianola

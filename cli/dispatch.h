@@ -14,7 +14,8 @@ auto dispatch_type(TypeId id, Fn&& fn) {
     return fn.template operator()<T>();
     PIANOLA_MESSAGE_TYPES(PIANOLA_DISPATCH_CASE)
 #undef PIANOLA_DISPATCH_CASE
-    case TypeId::kCount: break;
+    case TypeId::kCount:
+      break;
   }
   return fn.template operator()<Note>();  // unreachable for valid ids
 }

@@ -4,21 +4,21 @@
 #include <vector>
 
 #include "cli/commands.h"
+#include "common/process.h"
 
 namespace {
 
 std::vector<pianola::Command> all_commands() {
   return {
-      pianola::topic_command(),
-      pianola::bench_command(),
-      pianola::song_command(),
-      pianola::env_command(),
+      pianola::topic_command(), pianola::bench_command(), pianola::song_command(),  pianola::env_command(),
+      pianola::ckpt_command(),  pianola::actor_command(), pianola::train_command(), pianola::eval_command(),
   };
 }
 
 void usage(const std::vector<pianola::Command>& commands) {
   std::printf("usage: pianola COMMAND [ARGS]   (pianola COMMAND --help for a command's flags)\n\ncommands:\n");
   for (const auto& c : commands) std::printf("  %-10s %s\n", c.name.c_str(), c.summary.c_str());
+  std::printf("  %-10s %s\n", "learner", "train one DroQ specialist (runs pianola-learner)");
   std::printf("  %-10s %s\n", "version", "print the version");
 }
 
@@ -36,6 +36,12 @@ int main(int argc, char** argv) {
   }
   for (const auto& c : commands)
     if (c.name == argv[1]) return c.run(argc, argv);
+  // Subcommands that need libtorch live in their own binary, so the rest never loads it.
+  if (std::strcmp(argv[1], "learner") == 0) {
+    const pianola::Status st = pianola::exec_sibling("pianola-learner", argv);
+    std::fprintf(stderr, "pianola: %s\n", st.message().c_str());
+    return 1;
+  }
   std::fprintf(stderr, "pianola: '%s' is not a pianola command\n", argv[1]);
   usage(commands);
   return 2;

@@ -66,7 +66,8 @@ Result<Subscription> subscribe_any(Bus& bus, const TopicSpec& spec,
   return dispatch_type(spec.type, [&]<class T>() {
     SubscribeOptions<T> so;
     so.qos = monitor_qos(spec);
-    return bus.subscribe<T>(spec.name, [on_sample](const T& sample) { on_sample(TypeTraits<T>::kId, &sample); }, so);
+    return bus.subscribe<T>(
+        spec.name, [on_sample](const T& sample) { on_sample(TypeTraits<T>::kId, &sample); }, so);
   });
 }
 
@@ -153,9 +154,11 @@ int echo(const Args& args, const TopicSpec& spec) {
     std::lock_guard lock(mu);
     if (*count > 0 && seen >= static_cast<uint64_t>(*count)) return;
     const std::string line = to_json(type, sample, jo);
-    if (json) std::printf("%s\n", line.c_str());
-    else std::printf("--- %s #%llu\n%s\n", std::string(spec.name).c_str(), static_cast<unsigned long long>(seen + 1),
-                     line.c_str());
+    if (json)
+      std::printf("%s\n", line.c_str());
+    else
+      std::printf("--- %s #%llu\n%s\n", std::string(spec.name).c_str(), static_cast<unsigned long long>(seen + 1),
+                  line.c_str());
     std::fflush(stdout);
     if (++seen == static_cast<uint64_t>(*count)) stop.trigger();
   });
@@ -165,7 +168,8 @@ int echo(const Args& args, const TopicSpec& spec) {
     std::lock_guard lock(mu);
     if (*timeout > 0 && seen == 0 &&
         std::chrono::steady_clock::now() - start > std::chrono::duration<double>(*timeout)) {
-      std::fprintf(stderr, "pianola topic: nothing arrived on %s within %.1f s\n", std::string(spec.name).c_str(), *timeout);
+      std::fprintf(stderr, "pianola topic: nothing arrived on %s within %.1f s\n", std::string(spec.name).c_str(),
+                   *timeout);
       return 1;
     }
   }
@@ -195,13 +199,14 @@ int hz(const Args& args, const TopicSpec& spec) {
   long long reports = 0;
   while (!stop.wait_for(std::chrono::seconds(1))) {
     const auto now = std::chrono::steady_clock::now();
-    const auto horizon = now - std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                   std::chrono::duration<double>(*window));
+    const auto horizon =
+        now - std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(*window));
     std::lock_guard lock(mu);
     arrivals.erase(arrivals.begin(), std::lower_bound(arrivals.begin(), arrivals.end(), horizon));
     if (total == 0) {
       if (*timeout > 0 && now - start > std::chrono::duration<double>(*timeout)) {
-        std::fprintf(stderr, "pianola topic: nothing arrived on %s within %.1f s\n", std::string(spec.name).c_str(), *timeout);
+        std::fprintf(stderr, "pianola topic: nothing arrived on %s within %.1f s\n", std::string(spec.name).c_str(),
+                     *timeout);
         return 1;
       }
       continue;

@@ -1,14 +1,13 @@
 #include "common/process.h"
 
+#include <cerrno>
+#include <cstring>
 #include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
-#include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 #include <thread>
+#include <unistd.h>
 
 extern char** environ;
 
@@ -87,9 +86,12 @@ std::string ChildProcess::read_stdout() {
   char buf[4096];
   for (;;) {
     const ssize_t n = ::read(out_fd_, buf, sizeof buf);
-    if (n > 0) out.append(buf, static_cast<size_t>(n));
-    else if (n < 0 && errno == EINTR) continue;
-    else break;
+    if (n > 0)
+      out.append(buf, static_cast<size_t>(n));
+    else if (n < 0 && errno == EINTR)
+      continue;
+    else
+      break;
   }
   return out;
 }
@@ -116,6 +118,22 @@ std::string self_executable() {
   const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
   if (n <= 0) return "pianola";
   return std::string(buf, static_cast<size_t>(n));
+}
+
+std::string sibling_executable(const std::string& name) {
+  const std::string self = self_executable();
+  const size_t slash = self.rfind('/');
+  return (slash == std::string::npos ? std::string() : self.substr(0, slash + 1)) + name;
+}
+
+Status exec_sibling(const std::string& name, char** argv) {
+  const std::string path = sibling_executable(name);
+  std::vector<char*> args;
+  args.push_back(const_cast<char*>(path.c_str()));
+  for (char** a = argv + 1; *a != nullptr; ++a) args.push_back(*a);
+  args.push_back(nullptr);
+  ::execv(path.c_str(), args.data());
+  return not_found("cannot run " + path + ": " + std::strerror(errno) + " (it is installed next to pianola)");
 }
 
 }  // namespace pianola

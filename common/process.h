@@ -2,11 +2,10 @@
 // local fleet supervisor.
 #pragma once
 
-#include <sys/types.h>
-
 #include <chrono>
 #include <optional>
 #include <string>
+#include <sys/types.h>
 #include <utility>
 #include <vector>
 
@@ -18,7 +17,7 @@ class ChildProcess {
  public:
   struct Options {
     std::vector<std::pair<std::string, std::string>> env;  // added to (or replacing in) the environment
-    bool capture_stdout = false;                            // else inherits
+    bool capture_stdout = false;                           // else inherits
   };
 
   // Starts argv[0] (a path) with argv. The child gets its own process group.
@@ -47,5 +46,12 @@ class ChildProcess {
 
 // Path of the running executable (/proc/self/exe).
 std::string self_executable();
+
+// Path of `name` in the running executable's directory (e.g. pianola-learner next to pianola).
+std::string sibling_executable(const std::string& name);
+
+// Replaces this process with sibling_executable(name) run with argv (argv[0] is replaced by the
+// sibling's path). Returns only on failure, with a Status naming the path and the reason.
+Status exec_sibling(const std::string& name, char** argv);
 
 }  // namespace pianola

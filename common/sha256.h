@@ -1,4 +1,5 @@
-// SHA-256 (FIPS 180-4), for checkpoint files and chunks. Incremental; not thread-safe per object.
+// SHA-256 (FIPS 180-4), for checkpoint files and chunks. Incremental; an object is not thread-safe
+// (use one per thread), the free function is.
 #pragma once
 
 #include <array>
@@ -11,6 +12,7 @@ namespace pianola {
 class Sha256 {
  public:
   Sha256();
+  // Appends `data` to the message; any split of a message into updates gives the same digest.
   void update(std::span<const uint8_t> data);
   // Finishes and returns the digest; the object must not be updated afterwards.
   std::array<uint8_t, 32> finish();
@@ -23,7 +25,7 @@ class Sha256 {
   uint64_t bytes_ = 0;
 };
 
-// Lowercase hex of the SHA-256 of `data`.
+// Lowercase hex (64 characters) of the SHA-256 of `data`, as printed by sha256sum.
 std::string sha256_hex(std::span<const uint8_t> data);
 
 }  // namespace pianola

@@ -50,6 +50,13 @@ bool ShutdownSignal::wait_for(std::chrono::milliseconds timeout) {
   return requested_.load();
 }
 
+bool ShutdownSignal::requested() const {
+  if (requested_.load()) return true;
+  pollfd p{read_fd_, POLLIN, 0};
+  if (::poll(&p, 1, 0) > 0) requested_.store(true);
+  return requested_.load();
+}
+
 void ShutdownSignal::trigger() {
   requested_.store(true);
   on_signal(0);

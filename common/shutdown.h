@@ -18,13 +18,14 @@ class ShutdownSignal {
 
   // Waits up to `timeout`; returns true once shutdown was requested (by a signal or trigger()).
   bool wait_for(std::chrono::milliseconds timeout);
-  bool requested() const { return requested_.load(); }
+  // True once shutdown was requested (checks the pipe without waiting; cheap enough per step).
+  bool requested() const;
   void trigger();
 
  private:
   int read_fd_ = -1;
   int write_fd_ = -1;
-  std::atomic<bool> requested_{false};
+  mutable std::atomic<bool> requested_{false};
 };
 
 }  // namespace pianola

@@ -31,6 +31,14 @@
       <sendSocketBufferSize>4194304</sendSocketBufferSize>
       <listenSocketBufferSize>4194304</listenSocketBufferSize>
       <builtin>
+        <!-- Announce this participant every 0.5 s (default 3 s): a newly started process is then
+             discovered within about half a second instead of at the others' next announcement. -->
+        <discovery_config>
+          <leaseAnnouncement>
+            <sec>0</sec>
+            <nanosec>500000000</nanosec>
+          </leaseAnnouncement>
+        </discovery_config>
         <initialPeersList>
           <locator>
             <udpv4>

@@ -1,12 +1,17 @@
 // Samples-per-insert rate limiting (Reverb's idea, STYLE.md point 10): holds the learner's
 // update-to-data ratio at a target by telling the sampler when it may take another batch.
 //
-// After min_size_to_sample inserts, sampling is allowed while
-//   samples - inserts * samples_per_insert <= error_buffer
-// where samples counts sampled items (batch size per update). Inserts are never refused: actors are
-// not slowed by the learner (DDS keep-all gives back-pressure only if the learner stops reading).
+// After min_size_to_sample inserts, a batch of n items may be sampled while
+//   (samples + n) - (inserts - min_size_to_sample) * samples_per_insert <= error_buffer
+// where samples counts sampled items (batch size per update). As in Reverb's SampleToInsertRatio,
+// the credit is counted from the min_size_to_sample-th insert on, so the end of the warm-up does not
+// release a burst of min_size x spi catch-up samples (the reference trains at UTD 1 from the end of
+// warm-up on). With samples_per_insert 256, batch 256 and error_buffer 0: exactly one batch per insert
+// after the warm-up, the first one at the (min_size + 1)-th insert; error_buffer 256 also allows one
+// batch at the min_size-th. Inserts are never refused: actors are not slowed by the learner (DDS
+// keep-all gives back-pressure only if the learner stops reading).
 // Thread-safe; wait_to_sample blocks (condition variable, no polling) until allowed, a timeout, or
-// close().
+// close(). After close() nothing may be sampled any more.
 #pragma once
 
 #include <chrono>
@@ -18,6 +23,7 @@ namespace pianola::learner {
 
 class SamplesPerInsertLimiter {
  public:
+  // samples_per_insert > 0, min_size_to_sample >= 1, error_buffer >= 0 (PIANOLA_CHECK).
   SamplesPerInsertLimiter(double samples_per_insert, int64_t min_size_to_sample, double error_buffer);
 
   void record_insert(int64_t n = 1);
@@ -30,7 +36,8 @@ class SamplesPerInsertLimiter {
 
   int64_t inserts() const;
   int64_t samples() const;
-  double blocked_seconds() const;  // total time wait_to_sample waited: the learner's idle time
+  // Total time wait_to_sample has waited, including waits still in progress: the learner's idle time.
+  double blocked_seconds() const;
 
  private:
   bool allowed_locked(int64_t n) const;
@@ -42,6 +49,9 @@ class SamplesPerInsertLimiter {
   int64_t inserts_ = 0, samples_ = 0;
   double blocked_s_ = 0;
   bool closed_ = false;
+  // Waits in progress: their number and the sum of their start times (seconds on steady_clock).
+  int active_waiters_ = 0;
+  double active_start_sum_s_ = 0;
 };
 
 }  // namespace pianola::learner

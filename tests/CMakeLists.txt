@@ -38,4 +38,7 @@ pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
 # actors/policy and learner/: the Eigen policy, DroQ, replay, rate limiting.
 pianola_test(actors_policy_test 0 actors/policy_test.cpp LIBS pianola_policy)
 pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
+             learner/policy_match_test.cpp
              LIBS pianola_learner pianola_policy)
+# learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
+pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)

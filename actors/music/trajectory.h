@@ -32,6 +32,8 @@
 
 namespace pianola::music {
 
+using pianola::kGoalDim;  // 979 = kGoalRows x kGoalRowDim (common/messages.h)
+
 inline constexpr int kNumKeys = 88;
 inline constexpr int kLowestPitch = 21;  // A0 = key 0
 inline constexpr int kClipSteps = 550;   // RP1M: every specialist trains on 550 control steps

@@ -27,7 +27,9 @@ inline constexpr const char* kArchitecture = "droq-mlp-gelu-tanh-gaussian";
 
 class MlpPolicy {
  public:
-  // Validates names, shapes and finiteness; errors name the tensor and what is wrong.
+  // Validates names, shapes and finiteness; errors (invalid_argument) name the tensor and what is
+  // wrong. Tensors outside "actor." (e.g. critics in a full checkpoint) are ignored; an unknown
+  // "actor." tensor is an error. `architecture` must be kArchitecture. Copies the weights.
   static Result<MlpPolicy> from_tensors(const std::vector<Tensor>& tensors, const std::string& architecture);
 
   MlpPolicy(MlpPolicy&&) noexcept;
@@ -37,9 +39,12 @@ class MlpPolicy {
   int observation_dim() const;
   int action_dim() const;
 
-  // tanh(mean(obs)).
+  // tanh(mean(obs)). obs.size() must be observation_dim() and action.size() action_dim()
+  // (PIANOLA_CHECK). Does not allocate; ~30 us for 1144 -> 256x3 -> 39 on one core.
   void mean_action(std::span<const float> obs, std::span<float> action);
-  // tanh(mean + std * N(0, 1)), noise from `rng`.
+  // tanh(mean + exp(clip(log_std)) * eps), eps[i] drawn in order i = 0..action_dim-1 from a
+  // std::normal_distribution<float>(0, 1) constructed per call, so the result depends only on the
+  // weights, obs and the state of `rng` (action_dim normal draws). Same size rules as mean_action.
   void sample_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action);
 
  private:

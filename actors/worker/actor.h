@@ -1,0 +1,41 @@
+// The actor: a stateless worker that plays one job's clip with the job's latest policy and
+// publishes what it sees. It holds no learning state: the job (song, clip, seed, config) comes from
+// the job's JobSpec on pianola/jobs, the policy from PolicyWeights on pianola/weights, both
+// transient-local, so an actor started (or restarted) at any time picks up where the fleet is.
+//
+// Per step it publishes a compact Transition (the 165-float state, not the goal window); per episode
+// an EpisodeStats; once a second an ActorTelemetry. It switches to newer weights at the next step
+// after they arrive. Until the learner has consumed the job's warm-up steps (weights.env_steps <
+// droq.warmup_steps) exploration actions are uniform in [-1, 1]; after that they are sampled from
+// the policy; evaluation episodes use the policy's mean and publish no transitions. While no learner
+// reads the job's transitions (none matched) the actor waits between episodes.
+//
+// Kill it at any moment: only the transitions in flight are lost.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/bus.h"
+#include "common/shutdown.h"
+#include "common/status.h"
+
+namespace pianola::actor {
+
+struct ActorOptions {
+  std::string job_id;
+  std::string actor_id;      // unique per actor; seeds its random stream with the job's seed
+  int eval_every = 0;        // every Nth episode is an evaluation episode (0: never)
+  bool eval_only = false;    // every episode evaluates (no transitions)
+  int64_t max_episodes = 0;  // stop after this many episodes (0: run until shutdown)
+  double job_wait_s = 60;    // give up if the job's JobSpec does not appear within this time
+};
+
+// Runs until shutdown, max_episodes, or an error (unknown job after job_wait_s, a job whose song or
+// hand cannot be built). Logs progress to stderr.
+Status run_actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown);
+
+// splitmix64 of (run seed, job, actor, episode): the seed of one episode's random stream.
+uint64_t episode_seed(uint64_t run_seed, const std::string& job_id, const std::string& actor_id, uint64_t episode);
+
+}  // namespace pianola::actor

@@ -1,0 +1,69 @@
+// `pianola actor`: one stateless actor process for a job (thin main over actors/worker).
+#include <cstdio>
+
+#include "actors/worker/actor.h"
+#include "cli/commands.h"
+#include "cli/job_args.h"
+#include "common/args.h"
+
+namespace pianola {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: pianola actor --job ID [--actor-id NAME] [--eval-every N | --eval-only] [--episodes N]\n"
+    "                     [--job-wait S] [DDS flags]\n"
+    "\n"
+    "Plays the job's clip with the job's latest policy and publishes transitions, episode statistics\n"
+    "and telemetry. The job (song, clip, seed, config) and the weights come over DDS; the actor keeps\n"
+    "no state and can be killed and restarted at any time.\n";
+
+const std::vector<FlagSpec> kFlags = {
+    {"job", true, "job id (as announced by its learner on pianola/jobs)"},
+    {"actor-id", true, "unique name (default actor@host:pid); seeds this actor's random stream"},
+    {"eval-every", true, "every Nth episode evaluates the policy's mean (default 0: never)"},
+    {"eval-only", false, "every episode evaluates; no transitions"},
+    {"episodes", true, "stop after N episodes (default: run until stopped)"},
+    {"job-wait", true, "seconds to wait for the job's announcement (default 60)"},
+    {"help", false, "show this help"},
+};
+
+int fail(const Status& st) {
+  std::fprintf(stderr, "pianola actor: %s\n", st.message().c_str());
+  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
+}
+
+int run(int argc, char** argv) {
+  auto args = Args::parse(argc, argv, 2, kFlags, true);
+  if (!args.ok()) return fail(args.status());
+  if (args->has("help")) {
+    std::printf("%s\n%s", kUsage, flag_help(kFlags, true).c_str());
+    return 0;
+  }
+  if (!args->has("job")) return fail(invalid_argument("--job ID is required"));
+  auto every = args->get_int("eval-every", 0, 0, 1000000);
+  auto episodes = args->get_int("episodes", 0, 0, 1LL << 40);
+  auto wait = args->get_double("job-wait", 60);
+  for (const Status& st : {every.status(), episodes.status(), wait.status()})
+    if (!st.ok()) return fail(st);
+  actor::ActorOptions o;
+  o.job_id = *args->get("job");
+  o.actor_id = args->get_or("actor-id", process_id("actor"));
+  o.eval_every = static_cast<int>(*every);
+  o.eval_only = args->has("eval-only");
+  o.max_episodes = *episodes;
+  o.job_wait_s = *wait;
+  ShutdownSignal shutdown;
+  BusOptions bo = args->bus_options();
+  bo.participant_name = o.actor_id;
+  auto bus = Bus::open(bo);
+  if (!bus.ok()) return fail(bus.status());
+  const Status st = actor::run_actor(**bus, o, shutdown);
+  if (!st.ok()) return fail(st);
+  return 0;
+}
+
+}  // namespace
+
+Command actor_command() { return {"actor", "run a stateless actor for a job", &run}; }
+
+}  // namespace pianola

@@ -1,0 +1,31 @@
+// Flags shared by the commands that start or inspect a specialist job (learner, train, eval).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "common/args.h"
+#include "common/messages.h"
+
+namespace pianola {
+
+// --song FILE | --builtin NAME, --stretch X (default 1.25, RP1M), --clip K.
+std::vector<FlagSpec> song_flags();
+// --config FILE ("key = value" lines), --set k=v[,k=v...], --reward ot|none, --hand NAME.
+std::vector<FlagSpec> config_flags();
+// Everything that defines a specialist job: song_flags, config_flags, and --out, --steps, --job,
+// --target-f1, --seed, --checkpoint-every, --help (learner and train take these alike).
+std::vector<FlagSpec> job_flags();
+
+Result<Song> song_from_args(const Args& args);
+// The effective config: file, then --set, then --reward/--hand; validated by each component later.
+Result<std::map<std::string, std::string>> config_from_args(const Args& args);
+
+// "<song title>-<song id prefix>-c<clip>", a readable and stable job id.
+std::string default_job_id(const Song& song, uint32_t clip);
+
+// "learner@host:pid" style ids.
+std::string process_id(const std::string& role);
+
+}  // namespace pianola

@@ -1,0 +1,52 @@
+// The specialist learner process: owns one job (a song clip), announces it on pianola/jobs, trains
+// DroQ on the transitions actors publish for it, publishes versioned policy weights, writes and
+// publishes checkpoints, and reports telemetry. Restarted on the same checkpoint directory, it
+// resumes from the newest valid checkpoint (steps, optimizer, temperature) with no manual step.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+#include "common/bus.h"
+#include "common/messages.h"
+#include "common/shutdown.h"
+#include "common/status.h"
+
+namespace pianola::learner {
+
+struct LearnerOptions {
+  std::string job_id;
+  std::string learner_id;  // e.g. "learner@host:pid"
+  Song song;
+  uint32_t clip_index = 0;
+  uint64_t seed = 1;
+  std::string checkpoint_dir;     // checkpoints go to <dir>/<job_id>/v<version>.pnl
+  uint64_t step_budget = 100000;  // env steps (transitions trained on) before the job is done
+  double target_f1 = 0;           // also done when an evaluation episode reaches this F1 (0: off)
+  double checkpoint_every_s = 30;
+  int publish_every_updates = 50;             // weights are also published once when training starts
+  uint32_t max_policy_lag = 50;               // transitions from weights older than this many versions are dropped
+  int keep_checkpoints = 3;                   // files kept per job on disk
+  std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys (effective config)
+};
+
+struct LearnerReport {
+  uint64_t env_steps = 0, updates = 0, version = 0, checkpoint_version = 0;
+  uint64_t dropped = 0;  // transitions refused: other clip, stale policy, invalid
+  bool resumed = false;
+  double best_eval_f1 = -1, last_eval_f1 = -1, last_return = 0;
+  double idle_fraction = 0;
+  std::string checkpoint_path;
+  bool reached_target = false;
+};
+
+// Runs until the step budget or target F1 is reached, or shutdown (then it writes a checkpoint
+// before returning).
+Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown);
+
+// The newest checkpoint file in <dir>/<job_id>/ that decodes and verifies, or not_found. Corrupt
+// files are skipped with a log line naming them.
+Result<std::string> latest_checkpoint(const std::string& dir, const std::string& job_id);
+
+}  // namespace pianola::learner

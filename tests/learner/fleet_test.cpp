@@ -1,0 +1,304 @@
+// A learner and actors as real processes over loopback DDS, with real signals: actors killed with
+// SIGKILL, the learner killed with SIGKILL and restarted on its checkpoint directory, transitions
+// that must be refused, and `pianola train` + `pianola eval` end to end.
+#include <atomic>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <signal.h>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "common/archive.h"
+#include "common/process.h"
+#include "common/topics.h"
+#include "tests/common/test_bus.h"
+
+namespace pianola {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+// A small, fast DroQ so the tests train within seconds; the song is the built-in one-note song
+// (24-step episodes), so episodes turn over quickly.
+const char* kSmall = "droq.hidden=32,droq.layers=2,droq.batch_size=32,droq.warmup_steps=200";
+
+std::vector<std::string> dds_flags() { return {"--dds", "cyclone", "--domain", std::to_string(PIANOLA_TEST_DOMAIN)}; }
+
+std::string temp_dir(const std::string& what) {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  fs::path p = fs::temp_directory_path() /
+               ("pianola-" + std::string(info->name()) + "-" + what + "-" + std::to_string(getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+std::string job_name() {
+  return std::string("fleet-") + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "-" +
+         std::to_string(getpid());
+}
+
+ChildProcess spawn(std::vector<std::string> args, bool capture = false) {
+  std::vector<std::string> argv = {PIANOLA_BINARY};
+  argv.insert(argv.end(), args.begin(), args.end());
+  const auto d = dds_flags();
+  argv.insert(argv.end(), d.begin(), d.end());
+  auto c = ChildProcess::spawn(argv, {{}, capture});
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return std::move(c).value();
+}
+
+ChildProcess spawn_learner(const std::string& job, const std::string& out, std::vector<std::string> extra = {}) {
+  std::vector<std::string> a = {"learner", "--builtin",       "middle_c", "--job", job,    "--out",
+                                out,       "--steps",         "1000000",  "--set", kSmall, "--checkpoint-every",
+                                "1",       "--publish-every", "10"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return spawn(a, true);
+}
+
+ChildProcess spawn_actor(const std::string& job, const std::string& id) {
+  return spawn({"actor", "--job", job, "--actor-id", id, "--job-wait", "30"});
+}
+
+// Watches a job's learner and actor telemetry and weights.
+class Watch {
+ public:
+  explicit Watch(const std::string& job) : job_(job), bus_(testing::open_bus(Vendor::kCyclone, "watch")) {
+    SubscribeOptions<LearnerTelemetry> lo;
+    lo.accept = [this](const LearnerTelemetry& t) -> Invalid { return t.job_id == job_ ? Invalid() : "other"; };
+    lsub_ = std::move(bus_->subscribe<LearnerTelemetry>(
+                              topics::kLearnerTelemetry,
+                              [this](const LearnerTelemetry& t) {
+                                std::lock_guard lock(mu_);
+                                learner_ = t;
+                                ++learner_samples_;
+                              },
+                              lo)
+                          .value());
+    SubscribeOptions<ActorTelemetry> ao;
+    ao.accept = [this](const ActorTelemetry& t) -> Invalid { return t.job_id == job_ ? Invalid() : "other"; };
+    asub_ = std::move(bus_->subscribe<ActorTelemetry>(
+                              topics::kActorTelemetry,
+                              [this](const ActorTelemetry& t) {
+                                std::lock_guard lock(mu_);
+                                actors_[t.actor_id] = t;
+                              },
+                              ao)
+                          .value());
+    SubscribeOptions<PolicyWeights> wo;
+    wo.accept = [this](const PolicyWeights& w) -> Invalid { return w.job_id == job_ ? Invalid() : "other"; };
+    wsub_ = std::move(bus_->subscribe<PolicyWeights>(
+                              topics::kWeights,
+                              [this](const PolicyWeights& w) {
+                                std::lock_guard lock(mu_);
+                                weights_version_ = w.version;
+                              },
+                              wo)
+                          .value());
+  }
+  LearnerTelemetry learner() {
+    std::lock_guard lock(mu_);
+    return learner_;
+  }
+  std::optional<ActorTelemetry> actor(const std::string& id) {
+    std::lock_guard lock(mu_);
+    auto it = actors_.find(id);
+    if (it == actors_.end()) return std::nullopt;
+    return it->second;
+  }
+  uint64_t weights_version() {
+    std::lock_guard lock(mu_);
+    return weights_version_;
+  }
+  void forget_actor(const std::string& id) {
+    std::lock_guard lock(mu_);
+    actors_.erase(id);
+  }
+  bool until(const std::function<bool()>& f, std::chrono::milliseconds timeout) { return wait_until(f, timeout); }
+  Bus& bus() { return *bus_; }
+
+ private:
+  std::string job_;
+  std::unique_ptr<Bus> bus_;
+  Subscription lsub_, asub_, wsub_;
+  std::mutex mu_;
+  LearnerTelemetry learner_;
+  uint64_t learner_samples_ = 0;
+  std::map<std::string, ActorTelemetry> actors_;
+  uint64_t weights_version_ = 0;
+};
+
+std::string stop_and_report(ChildProcess& learner) {
+  learner.signal(SIGTERM);
+  std::string out = learner.read_stdout();
+  EXPECT_EQ(learner.wait(30s).value_or(-1), 0) << out;
+  return out;
+}
+
+TEST(Fleet, LearnerKeepsTrainingWhenAnActorIsKilledAndARestartedActorFollowsTheLatestWeights) {
+  const std::string job = job_name(), out = temp_dir("ckpt");
+  Watch watch(job);
+  ChildProcess learner = spawn_learner(job, out);
+  ChildProcess a = spawn_actor(job, job + "/a"), b = spawn_actor(job, job + "/b");
+  ASSERT_TRUE(watch.until([&] { return watch.learner().learner_steps > 30; }, 90s)) << "the learner never trained";
+
+  a.signal(SIGKILL);
+  EXPECT_EQ(a.wait(10s).value_or(-1), 128 + SIGKILL);
+  const uint64_t updates_at_kill = watch.learner().learner_steps;
+  EXPECT_TRUE(watch.until([&] { return watch.learner().learner_steps > updates_at_kill + 30; }, 60s))
+      << "training stopped after an actor was killed";
+
+  const uint64_t version_at_restart = watch.weights_version();
+  ASSERT_GT(version_at_restart, 1u);
+  watch.forget_actor(job + "/a");
+  ChildProcess a2 = spawn_actor(job, job + "/a");
+  EXPECT_TRUE(watch.until(
+      [&] {
+        auto t = watch.actor(job + "/a");
+        return t && t->env_steps > 0 && t->policy_version >= version_at_restart;
+      },
+      60s))
+      << "the restarted actor did not run on the latest weights (v" << version_at_restart << ")";
+  const std::string report = stop_and_report(learner);
+  EXPECT_NE(report.find("\"resumed\":false"), std::string::npos) << report;
+  b.signal(SIGTERM);
+  a2.signal(SIGTERM);
+  EXPECT_EQ(b.wait(15s).value_or(-1), 0);
+  EXPECT_EQ(a2.wait(15s).value_or(-1), 0);
+  fs::remove_all(out);
+}
+
+TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
+  const std::string job = job_name(), out = temp_dir("ckpt");
+  Watch watch(job);
+  ChildProcess learner = spawn_learner(job, out);
+  ChildProcess actor = spawn_actor(job, job + "/a");
+  // Wait for a checkpoint written after training started.
+  uint64_t ckpt_updates = 0;
+  std::string ckpt_file;
+  ASSERT_TRUE(watch.until(
+      [&] {
+        std::error_code ec;
+        for (const auto& e : fs::directory_iterator(fs::path(out) / job, ec)) {
+          auto bytes = read_file(e.path().string());
+          if (!bytes.ok()) continue;
+          auto a = decode_archive(*bytes, e.path().string());
+          if (!a.ok()) continue;
+          const uint64_t u = std::stoull(a->get("learner_steps", "ckpt").value());
+          if (u > ckpt_updates) ckpt_updates = u, ckpt_file = e.path().string();
+        }
+        return ckpt_updates > 20;
+      },
+      120s))
+      << "no checkpoint after training started";
+
+  learner.signal(SIGKILL);
+  EXPECT_EQ(learner.wait(10s).value_or(-1), 128 + SIGKILL);
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_FALSE(actor.wait(0ms).has_value()) << "the actor must wait for the learner, not exit";
+
+  const uint64_t actor_steps_before = watch.actor(job + "/a").value_or(ActorTelemetry{}).env_steps;
+  ChildProcess learner2 = spawn_learner(job, out);
+  // Resumed: its counters start from the checkpoint, not from zero.
+  ASSERT_TRUE(watch.until(
+      [&] { return watch.learner().learner_id.find(std::to_string(learner2.pid())) != std::string::npos; }, 60s));
+  EXPECT_GE(watch.learner().learner_steps, ckpt_updates);
+  EXPECT_TRUE(watch.until(
+      [&] {
+        auto t = watch.actor(job + "/a");
+        return t && t->env_steps > actor_steps_before + 50;
+      },
+      60s))
+      << "the actor did not continue with the restarted learner";
+  EXPECT_TRUE(watch.until([&] { return watch.learner().learner_steps > ckpt_updates + 20; }, 60s));
+  const std::string report = stop_and_report(learner2);
+  EXPECT_NE(report.find("\"resumed\":true"), std::string::npos) << report;
+  actor.signal(SIGTERM);
+  EXPECT_EQ(actor.wait(15s).value_or(-1), 0);
+  fs::remove_all(out);
+}
+
+TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
+  const std::string job = job_name(), out = temp_dir("ckpt");
+  Watch watch(job);
+  ChildProcess learner = spawn_learner(job, out, {"--max-policy-lag", "1"});
+  auto pub = watch.bus().publisher<Transition>(topics::kTransitions);
+  ASSERT_TRUE(pub.ok());
+  ASSERT_TRUE(pub->wait_for_readers(1, 60s));
+  auto make = [&](uint32_t step, uint64_t version) {
+    Transition t;
+    t.job_id = job;
+    t.actor_id = "test";
+    t.step = step % 24;
+    t.policy_version = version;
+    t.state.assign(kStateDim, 0.1f);
+    t.next_state.assign(kStateDim, 0.2f);
+    t.action.assign(kActionDim, 0.0f);
+    t.reward = 1.0f;
+    return t;
+  };
+  // 300 good transitions: past the 200-step warm-up, so the learner trains and publishes new weights.
+  for (uint32_t i = 0; i < 300; ++i) ASSERT_TRUE(pub->write(make(i, 1)).ok());
+  ASSERT_TRUE(watch.until([&] { return watch.weights_version() >= 4; }, 60s)) << "no training on good data";
+  ASSERT_TRUE(watch.until([&] { return watch.learner().replay_size == 300; }, 30s));
+  const uint64_t dropped_before = watch.learner().dropped_samples;
+  int bad = 0;
+  Transition other = make(0, 100), clip = make(0, 100), stale = make(0, 1), nan = make(0, 100), late = make(0, 100);
+  other.job_id = job + "-someone-else";
+  clip.clip_index = 7;
+  nan.state[3] = std::numeric_limits<float>::quiet_NaN();
+  late.step = 5000;  // beyond the clip
+  for (const Transition* t : {&other, &clip, &stale, &nan, &late}) {
+    for (int i = 0; i < 10; ++i, ++bad) ASSERT_TRUE(pub->write(*t).ok());
+  }
+  EXPECT_TRUE(watch.until([&] { return watch.learner().dropped_samples >= dropped_before + bad; }, 30s))
+      << "dropped " << watch.learner().dropped_samples - dropped_before << " of " << bad;
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(watch.learner().replay_size, 300u) << "a refused transition reached the replay buffer";
+  stop_and_report(learner);
+  fs::remove_all(out);
+}
+
+TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
+  const std::string job = job_name(), out = temp_dir("train");
+  ChildProcess train = spawn({"train", "--builtin", "middle_c", "--job", job, "--out", out, "--actors", "2", "--steps",
+                              "1500", "--set", kSmall},
+                             true);
+  const std::string report = train.read_stdout();
+  ASSERT_EQ(train.wait(240s).value_or(-1), 0) << report;
+  ASSERT_NE(report.find("\"job\":\"" + job + "\""), std::string::npos) << report;
+  const auto pos = report.find("\"env_steps\":");
+  ASSERT_NE(pos, std::string::npos);
+  EXPECT_GE(std::stoull(report.substr(pos + 12)), 1500u) << report;
+  const auto cpos = report.find("\"checkpoint\":\"");
+  ASSERT_NE(cpos, std::string::npos);
+  const std::string ckpt = report.substr(cpos + 14, report.find('"', cpos + 14) - cpos - 14);
+  ASSERT_TRUE(fs::exists(ckpt)) << ckpt;
+
+  auto eval =
+      ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", ckpt, "--builtin", "middle_c", "--json"}, {{}, true});
+  ASSERT_TRUE(eval.ok());
+  const std::string e = eval->read_stdout();
+  ASSERT_EQ(eval->wait(60s).value_or(-1), 0) << e;
+  const auto fpos = e.rfind("\"f1\":");
+  ASSERT_NE(fpos, std::string::npos) << e;
+  const double f1 = std::stod(e.substr(fpos + 5));
+  EXPECT_GE(f1, 0.0);
+  EXPECT_LE(f1, 1.0);
+  // A truncated copy is refused with the file named.
+  auto bytes = read_file(ckpt);
+  ASSERT_TRUE(bytes.ok());
+  const std::string bad = out + "/truncated.pnl";
+  ASSERT_TRUE(write_file_atomic(bad, std::span<const uint8_t>(bytes->data(), bytes->size() / 2)).ok());
+  auto eval_bad = ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", bad, "--builtin", "middle_c"}, {{}, true});
+  ASSERT_TRUE(eval_bad.ok());
+  eval_bad->read_stdout();
+  EXPECT_EQ(eval_bad->wait(60s).value_or(-1), 1);
+  fs::remove_all(out);
+}
+
+}  // namespace
+}  // namespace pianola
