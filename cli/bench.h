@@ -6,5 +6,6 @@ namespace pianola {
 int bench_transport_main(int argc, char** argv);       // bench_transport.cpp
 int bench_transport_peer_main(int argc, char** argv);  // bench_transport.cpp (hidden helper verb)
 int bench_env_main(int argc, char** argv);             // bench_env.cpp
+int bench_fleet_main(int argc, char** argv);           // bench_fleet.cpp
 
 }  // namespace pianola

@@ -8,6 +8,7 @@ cmake --preset default
 cmake --build --preset default -j "$(nproc)"
 cmake --install build/default --prefix build/install
 export PATH="$PWD/build/install/bin:$PATH"
-# Until the scheduler lands (`pianola up`), the main job is the transport check of the local fleet's
-# bus: every vendor pairing on loopback, every sample verified, against ddsperf.
-pianola bench transport
+# Until the scheduler lands (`pianola up`), the main job is one specialist trained by a local fleet:
+# a learner and (cores - 1) actors on loopback DDS, on a built-in song (no files needed). Rerunning
+# resumes from the checkpoints in build/quickstart.
+pianola train --builtin twinkle --steps "${PIANOLA_QUICKSTART_STEPS:-20000}" --out build/quickstart

@@ -4,6 +4,9 @@ include(GoogleTest)
 # Each test binary gets its own DDS domain, so binaries running in parallel never see each other.
 # Tests that use pianola's real topic names (not private ones) share them within a domain: those
 # binaries pass SERIAL so ctest never runs two of their cases at once.
+# The team's shared corpus (MIDI files with licences); tests may read it, the product never does.
+set(PIANOLA_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared directory (reference/, music/)")
+
 function(pianola_test name domain)
   cmake_parse_arguments(T "SERIAL" "" "LIBS" ${ARGN})
   add_executable(${name} ${T_UNPARSED_ARGUMENTS})
@@ -11,7 +14,7 @@ function(pianola_test name domain)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE PIANOLA_TEST_DOMAIN=${domain}
                                              PIANOLA_BINARY="$<TARGET_FILE:pianola>"
-                                             PIANOLA_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+                                             PIANOLA_SHARED_DIR="${PIANOLA_SHARED_DIR}")
   add_dependencies(${name} pianola)
   set(serial FALSE)
   if(T_SERIAL)

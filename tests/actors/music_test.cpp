@@ -29,6 +29,11 @@ const fs::path kSynthDir = kMusicDir / "synthetic";
 
 std::vector<uint8_t> read_bytes(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
+  if (!in) {
+    ADD_FAILURE() << "cannot read " << p << ": these tests need the shared corpus (../shared/music beside the "
+                  << "repository, or configure with -DPIANOLA_SHARED_DIR=DIR)";
+    return {};
+  }
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
@@ -919,6 +924,7 @@ TEST(MusicSongInspect, SummaryAndJson) {
 TEST(MusicSongInspect, ErrorsAndUsage) {
   TempDir tmp;
   const auto edge = read_bytes(kSynthDir / "edge_cases_format0.mid");
+  ASSERT_GE(edge.size(), 60u);
   const fs::path broken = tmp.file("broken song.mid", {edge.begin(), edge.begin() + 60});
   const auto r = inspect("inspect " + quoted(broken.string()));
   EXPECT_EQ(r.exit_code, 1);
