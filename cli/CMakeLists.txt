@@ -9,6 +9,6 @@ install(TARGETS pianola RUNTIME DESTINATION bin)
 
 # The only binary that links libtorch; `pianola learner` and `pianola bench learner` exec it.
 add_executable(pianola-learner learner_main.cpp learner_command.cpp)
-target_link_libraries(pianola-learner PRIVATE pianola_learner pianola_commands pianola_warnings)
+target_link_libraries(pianola-learner PRIVATE pianola_learner pianola_commands pianola_env pianola_warnings)
 add_dependencies(pianola pianola-learner)
 install(TARGETS pianola-learner RUNTIME DESTINATION bin)

@@ -2,6 +2,7 @@
 // links libtorch).
 #include <cstdio>
 
+#include "actors/env/config.h"
 #include "cli/job_args.h"
 #include "common/args.h"
 #include "common/json.h"
@@ -46,6 +47,10 @@ int learner_command_main(int argc, char** argv) {
   if (!song.ok()) return fail(song.status());
   auto config = config_from_args(*args);
   if (!config.ok()) return fail(config.status());
+  // The task settings are the actors' to use, but a typo should stop the job here, not on every actor.
+  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok()) {
+    return fail(env_settings.status());
+  }
   auto clip = args->get_int("clip", 0, 0, 100000);
   auto steps = args->get_int("steps", 100000, 1, 1LL << 50);
   auto seed = args->get_int("seed", 1, 0, 1LL << 62);

@@ -28,7 +28,8 @@ constexpr const char* kUsage =
     "                     [--eval-every N] [DDS flags]\n"
     "\n"
     "Trains one specialist on one clip: starts `pianola learner` and N `pianola actor` processes on\n"
-    "this machine (restarting actors that die), prints progress every 2 s, and a report when the\n"
+    "this machine (restarting actors that die) and a checkpoint store (`pianola ckpt serve DIR`),\n"
+    "prints progress every 2 s, and a report when the\n"
     "learner finishes. Ctrl-C stops cleanly (the learner checkpoints first); running it again with the\n"
     "same --out resumes.\n";
 
@@ -151,6 +152,13 @@ int run(int argc, char** argv) {
       std::fprintf(stderr, "pianola train: actor %zu did not start: %s\n", i, a.status().message().c_str());
   };
   for (size_t i = 0; i < actors.size(); ++i) start_actor(i);
+  // A checkpoint store, so this run's checkpoints stay pullable (`pianola ckpt pull`) while it runs
+  // and between learner restarts.
+  std::vector<std::string> serve_argv = {exe, "ckpt", "serve", *args->get("out")};
+  serve_argv.insert(serve_argv.end(), dds.begin(), dds.end());
+  auto store = ChildProcess::spawn(serve_argv, ChildProcess::Options{});
+  if (!store.ok())
+    std::fprintf(stderr, "pianola train: checkpoint store did not start: %s\n", store.status().message().c_str());
   std::fprintf(stderr, "pianola train: job %s, %lld actors, checkpoints in %s\n", job.c_str(), *nactors,
                args->get("out")->c_str());
 
@@ -192,8 +200,10 @@ int run(int argc, char** argv) {
   }
   for (auto& a : actors)
     if (a) a->signal(SIGTERM);
+  if (store.ok()) store->signal(SIGTERM);
   for (auto& a : actors)
     if (a && !a->wait(std::chrono::seconds(10))) a->signal(SIGKILL);
+  if (store.ok() && !store->wait(std::chrono::seconds(10))) store->signal(SIGKILL);
   reader.join();
   std::printf("%s", report.c_str());
   std::fprintf(stderr, "pianola train: learner exited with %d; %d actor restarts\n", *learner_rc, restarts);

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <set>
 #include <signal.h>
 #include <thread>
 
@@ -264,15 +265,34 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
 
 TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   const std::string job = job_name(), out = temp_dir("train");
+  // Who serves this job's checkpoints while train runs: the learner, and train's checkpoint store.
+  auto bus = testing::open_bus(Vendor::kCyclone, "manifest-watch");
+  std::mutex mu;
+  std::set<std::string> origins;
+  SubscribeOptions<CheckpointManifest> mo;
+  mo.accept = [&](const CheckpointManifest& m) -> Invalid { return m.job_id == job ? Invalid() : "other"; };
+  auto msub = bus->subscribe<CheckpointManifest>(
+      topics::kCheckpointManifests,
+      [&](const CheckpointManifest& m) {
+        std::lock_guard lock(mu);
+        origins.insert(m.origin.substr(0, m.origin.find('@')));
+      },
+      mo);
+  ASSERT_TRUE(msub.ok());
   ChildProcess train = spawn({"train", "--builtin", "middle_c", "--job", job, "--out", out, "--actors", "2", "--steps",
-                              "1500", "--set", kSmall},
+                              "3000", "--set", kSmall, "--checkpoint-every", "1"},
                              true);
   const std::string report = train.read_stdout();
   ASSERT_EQ(train.wait(240s).value_or(-1), 0) << report;
+  {
+    std::lock_guard lock(mu);
+    EXPECT_TRUE(origins.count("learner")) << "the learner published no checkpoint";
+    EXPECT_TRUE(origins.count("ckpt-serve")) << "train ran no checkpoint store";
+  }
   ASSERT_NE(report.find("\"job\":\"" + job + "\""), std::string::npos) << report;
   const auto pos = report.find("\"env_steps\":");
   ASSERT_NE(pos, std::string::npos);
-  EXPECT_GE(std::stoull(report.substr(pos + 12)), 1500u) << report;
+  EXPECT_GE(std::stoull(report.substr(pos + 12)), 3000u) << report;
   const auto cpos = report.find("\"checkpoint\":\"");
   ASSERT_NE(cpos, std::string::npos);
   const std::string ckpt = report.substr(cpos + 14, report.find('"', cpos + 14) - cpos - 14);
