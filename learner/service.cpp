@@ -263,7 +263,8 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
   Batch batch;
   Window win;
   auto tel_time = Clock::now(), ckpt_time = Clock::now(), log_time = Clock::now();
-  const auto start = Clock::now();
+  auto train_start = Clock::now();  // idle time counts from the end of the warm-up
+  double blocked_at_train_start = 0;
   double blocked0 = limiter.blocked_seconds();
   uint64_t since_publish = 0, tel_updates = 0;
   bool training_started = false;
@@ -279,6 +280,8 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
     if (limiter.wait_to_sample(droq->batch_size, std::chrono::milliseconds(100))) {
       if (!training_started) {
         training_started = true;
+        train_start = Clock::now();
+        blocked_at_train_start = limiter.blocked_seconds();
         log_line(LogLevel::kInfo, who, "warm-up done (" + std::to_string(replay.size()) + " transitions), training");
       }
       replay.sample(droq->batch_size, rng, batch);
@@ -344,8 +347,9 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
   report.updates = agent.updates();
   report.version = version;
   report.dropped = dropped.load() + t_sub->stats().invalid.load() + t_sub->stats().rejected.load();
-  const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-  report.idle_fraction = wall > 0 ? std::min(1.0, limiter.blocked_seconds() / wall) : 0;
+  const double wall = std::chrono::duration<double>(Clock::now() - train_start).count();
+  report.idle_fraction =
+      training_started && wall > 0 ? std::min(1.0, (limiter.blocked_seconds() - blocked_at_train_start) / wall) : 1.0;
   return report;
 }
 

@@ -36,7 +36,7 @@ struct LearnerReport {
   uint64_t dropped = 0;  // transitions refused: other clip, stale policy, invalid
   bool resumed = false;
   double best_eval_f1 = -1, last_eval_f1 = -1, last_return = 0;
-  double idle_fraction = 0;
+  double idle_fraction = 0;          // share of the time since the warm-up ended spent waiting for data
   std::string checkpoint_path;
   bool reached_target = false;
 };
