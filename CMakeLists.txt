@@ -30,11 +30,13 @@ find_package(fastrtps 2.9 REQUIRED)
 find_package(mujoco 2.2 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Torch 1.13 REQUIRED)
+find_package(SQLite3 REQUIRED)
 
 add_subdirectory(idl)
 add_subdirectory(common)
 add_subdirectory(actors)
 add_subdirectory(learner)
+add_subdirectory(scheduler)
 add_subdirectory(cli)
 
 if(PIANOLA_BUILD_TESTS)

@@ -45,3 +45,4 @@ pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_te
              LIBS pianola_learner pianola_policy)
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
+pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler)

@@ -1,0 +1,193 @@
+// The scheduler's durable state: queues, songs, clips turned into jobs, and the leases on them, in
+// one SQLite database (WAL journal, every mutation one transaction).
+//
+// A job moves queued -> leased -> succeeded, or back to queued (a failure below max_attempts, an
+// expired lease), or to failed (max_attempts failures) or cancelled. A job is runnable when it is
+// queued and the job it depends on (if any) has succeeded. grant() hands out the best runnable job:
+// highest priority first, then the queue that was granted least recently (round-robin fairness
+// between queues), then the oldest job. Each grant is one BEGIN IMMEDIATE transaction, so any number
+// of Store objects (threads or processes) on one file never hand out one job twice.
+//
+// Durability: every successful call that changes state has committed before it returns. With
+// Synchronous::kFull (the default) a commit survives power loss; with kNormal it survives a killed
+// process (kill -9) but the last commits may be lost on power loss or an OS crash.
+//
+// Times are seconds since the Unix epoch (double), passed in by the caller so that tests and the
+// daemon control the clock; the store never reads the clock itself.
+//
+// Errors: every SQLite failure is returned as a Status naming the database path and the operation
+// (kInternal, kCorrupt for a file that is not a valid database, kUnavailable when the database
+// stayed locked past busy_timeout_ms). Unknown ids give kNotFound, calls that do not fit a job's
+// state give kInvalidArgument.
+//
+// Thread safety: a Store is NOT thread-safe; use one Store per thread (each has its own connection).
+// Several Stores on one file, in one or several processes, are safe.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/messages.h"
+#include "common/status.h"
+
+namespace pianola::scheduler {
+
+// The schema version this binary creates and migrates to (see the migration list in store.cpp).
+inline constexpr int kSchemaVersion = 1;
+
+// Job states as stored (the `state` column and JobRecord::state).
+inline constexpr const char* kQueued = "queued";
+inline constexpr const char* kLeased = "leased";
+inline constexpr const char* kSucceeded = "succeeded";
+inline constexpr const char* kFailed = "failed";
+inline constexpr const char* kCancelled = "cancelled";
+
+// SQLite's `PRAGMA synchronous` in WAL mode (see the durability note above).
+enum class Synchronous { kNormal, kFull };
+
+// How a Store opens its database. Plain struct, documented defaults.
+struct StoreOptions {
+  Synchronous synchronous = Synchronous::kFull;
+  int busy_timeout_ms = 10000;  // how long a call waits for another connection's write lock
+  uint32_t max_attempts = 3;    // failures (finish with kFailed) before a job is marked failed
+};
+
+// One job as stored.
+struct JobRecord {
+  std::string job_id;    // "<queue_id>-<n>", n counting from 0 in submission order
+  std::string queue_id;  // the queue it belongs to
+  JobKind kind = JobKind::kSpecialist;
+  int32_t priority = 0;  // higher is granted first
+  std::string song_id;   // the song (of this queue) it trains on
+  uint32_t clip_index = 0;
+  uint32_t clip_start_step = 0;     // control steps into the song
+  uint32_t clip_num_steps = 0;      // <= 550
+  std::string state;                // kQueued, kLeased, kSucceeded, kFailed or kCancelled
+  std::string depends_on;           // job id that must succeed first; empty for none
+  uint32_t attempts = 0;            // failures reported by finish() since the last retry()
+  uint32_t expirations = 0;         // leases that expired (do not count as attempts)
+  std::string last_error;           // the latest failure or expiry reason
+  std::vector<std::string> errors;  // every failure and expiry reason, oldest first
+  uint64_t checkpoint_version = 0;  // latest checkpoint reported (0: none); a new lease resumes it
+  float best_f1 = 0.0f;             // best evaluation F1 reported
+  uint64_t env_steps = 0;           // environment steps reported so far
+  std::string lease_id;             // current lease while leased, else empty
+  std::string worker_id;            // holder of the current lease, else empty
+  double lease_expires_unix_s = 0;  // while leased
+  uint64_t leases = 0;              // how many times it was granted
+  float target_f1 = 0.0f;           // success criterion: F1 to reach ...
+  uint64_t step_budget = 0;         // ... or environment steps to spend
+};
+
+// What submit() did.
+struct SubmitResult {
+  std::string queue_id;
+  uint32_t songs_accepted = 0;
+  uint32_t jobs_created = 0;
+  std::vector<SongRejection> rejected;  // songs that could not be turned into clips, with reasons
+  bool duplicate = false;               // the request_id was seen before: the original ids and counts, nothing new
+};
+
+// An extra job added to an existing queue (a dagger or eval job after a specialist, for example).
+struct NewJob {
+  std::string queue_id;
+  JobKind kind = JobKind::kDagger;
+  int32_t priority = 0;
+  std::string song_id;      // a song of that queue
+  uint32_t clip_index = 0;  // a clip of that song
+  std::string depends_on;   // an existing job id, or empty
+  float target_f1 = 0.0f;
+  uint64_t step_budget = 0;
+};
+
+// Jobs per state of one queue, for `pianola status`.
+struct QueueCounts {
+  std::string queue_id;
+  std::string request_id;
+  std::string client;
+  int32_t priority = 0;
+  uint32_t queued = 0, leased = 0, succeeded = 0, failed = 0, cancelled = 0;
+};
+
+class Store {
+ public:
+  // Opens (creating if absent) the database at `path`: WAL, busy timeout, foreign keys, then creates
+  // or migrates the schema to kSchemaVersion in one transaction. Fails naming the path on a file that
+  // is not an SQLite database (kCorrupt), a database whose schema version is newer than this binary
+  // knows (kInvalidArgument: upgrade pianola), or a path that cannot be opened.
+  static Result<std::unique_ptr<Store>> open(const std::string& path, const StoreOptions& options = {});
+
+  ~Store();
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  // The schema version of the open database (kSchemaVersion once open() returned).
+  int schema_version() const { return schema_version_; }
+  const std::string& path() const { return path_; }
+
+  // Stores a queue, its songs and one job of kind s.kind per 550-step clip, all in one transaction,
+  // at `now_unix_s`. Songs that cannot be split (no notes, bad times, ...) are rejected with a reason
+  // and the rest accepted. Idempotent on s.request_id: a repeat returns the original queue id and
+  // counts with duplicate = true and inserts nothing (the payload is not compared). Fails
+  // (kInvalidArgument) on an empty request_id, no songs, an empty or repeated song_id, or when every
+  // song is rejected (nothing is stored then).
+  Result<SubmitResult> submit(const QueueSubmission& s, double now_unix_s = 0);
+
+  // Adds one job to an existing queue (kNotFound for an unknown queue, song, clip or dependency).
+  Result<JobRecord> add_job(const NewJob& j);
+
+  // Grants the best runnable job whose kind is in `kinds` (empty: any kind) to `worker_id` for
+  // `lease_s` seconds from `now_unix_s`, or nullopt when none is runnable. The returned record is
+  // the job as leased (lease_id, worker_id, expiry; checkpoint_version to resume from).
+  Result<std::optional<JobRecord>> grant(const std::string& worker_id, const std::vector<JobKind>& kinds,
+                                         double now_unix_s, double lease_s);
+
+  // Heartbeat: the lease now expires at now_unix_s + lease_s. kNotFound when the lease is not held
+  // (unknown, finished, cancelled, or already past its expiry at now_unix_s).
+  Status renew(const std::string& lease_id, double now_unix_s, double lease_s);
+
+  // Records progress under a held lease: env_steps as given (cumulative), best_f1 and
+  // checkpoint_version only ever increase. kNotFound when the lease is not held.
+  Status progress(const std::string& lease_id, uint64_t env_steps, float best_f1, uint64_t checkpoint_version);
+
+  // Ends a held lease. kSucceeded: the job succeeded. kFailed: attempts + 1 and the reason kept; the
+  // job is queued again (resuming its checkpoint) or, at max_attempts, failed. kCancelled: the job
+  // is cancelled. kNotFound when the lease is not held.
+  Status finish(const std::string& lease_id, JobOutcome outcome, const std::string& reason);
+
+  // Puts every lease that expired at or before now_unix_s back in the queue (keeping its
+  // checkpoint_version, counting an expiration, keeping the reason). Returns how many.
+  Result<int> expire(double now_unix_s);
+
+  // Cancels a queue (all its queued and leased jobs) or one queued or leased job; a cancelled
+  // lease is no longer held. kNotFound for an unknown id, kInvalidArgument for a finished job.
+  Status cancel(const std::string& queue_or_job_id);
+
+  // Puts a failed or cancelled job (or all of them in a queue) back in the queue with attempts reset
+  // to 0 (errors are kept). kNotFound for an unknown id, kInvalidArgument for a job in another state.
+  Status retry(const std::string& queue_or_job_id);
+
+  // All jobs, or those of one queue, in submission order.
+  Result<std::vector<JobRecord>> jobs(const std::string& queue_id = "");
+  // One job (kNotFound if unknown).
+  Result<JobRecord> job(const std::string& job_id);
+  // A song of a queue, exactly as submitted (kNotFound if unknown, kCorrupt if the stored copy
+  // does not decode).
+  Result<Song> song(const std::string& queue_id, const std::string& song_id);
+  // Job counts by state for every queue, in submission order.
+  Result<std::vector<QueueCounts>> queue_counts();
+
+ private:
+  struct Impl;
+  Store(std::string path, StoreOptions options);
+
+  std::string path_;
+  StoreOptions options_;
+  int schema_version_ = 0;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pianola::scheduler

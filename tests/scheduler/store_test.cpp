@@ -1,0 +1,547 @@
+// The scheduler's durable store on real SQLite files: schema and migration, idempotent and
+// crash-safe submission, grant order (priority, fairness, kinds, dependencies), exactly-once grants
+// across connections, leases (renew, expiry, failure limits, retry, cancel), and a throughput print.
+#include "scheduler/store.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <signal.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include "actors/music/trajectory.h"
+
+namespace pianola::scheduler {
+namespace {
+
+namespace fs = std::filesystem;
+
+class StoreTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string tmpl = (fs::temp_directory_path() / "pianola_store_test_XXXXXX").string();
+    PIANOLA_CHECK(::mkdtemp(tmpl.data()) != nullptr);
+    dir_ = tmpl;
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string db(const std::string& name = "scheduler.db") const { return (dir_ / name).string(); }
+
+  static std::unique_ptr<Store> open_ok(const std::string& path, const StoreOptions& options = {}) {
+    auto s = Store::open(path, options);
+    EXPECT_TRUE(s.ok()) << s.status().message();
+    return s.ok() ? std::move(s.value()) : nullptr;
+  }
+
+  fs::path dir_;
+};
+
+// A song whose trajectory splits into exactly `clips` 550-step clips: one short note at 0 and one
+// ending just before the end of the last clip.
+Song make_song(const std::string& id, int clips) {
+  Song s;
+  s.song_id = id;
+  s.title = "test " + id;
+  s.source = id + ".mid";
+  s.stretch = 1.0;
+  const double end_s = (550.0 * clips - 10.0) * 0.05;
+  s.notes = {{60, 80, 0.0, 0.5}, {64, 70, end_s - 1.0, end_s}};
+  s.sustain = {{0.0, 127}, {1.0, 0}};
+  return s;
+}
+
+QueueSubmission submission(const std::string& request_id, std::vector<Song> songs, int32_t priority = 0,
+                           JobKind kind = JobKind::kSpecialist) {
+  QueueSubmission q;
+  q.request_id = request_id;
+  q.client = "test";
+  q.kind = kind;
+  q.priority = priority;
+  q.target_f1 = 0.9f;
+  q.step_budget = 1'000'000;
+  q.songs = std::move(songs);
+  return q;
+}
+
+// Grants one job or fails the test.
+JobRecord grant_one(Store& s, double now = 100, const std::vector<JobKind>& kinds = {}, double lease_s = 30) {
+  auto g = s.grant("w1", kinds, now, lease_s);
+  EXPECT_TRUE(g.ok()) << g.status().message();
+  EXPECT_TRUE(g.ok() && g->has_value());
+  return g.ok() && g->has_value() ? **g : JobRecord{};
+}
+
+bool nothing_to_grant(Store& s, const std::vector<JobKind>& kinds = {}) {
+  auto g = s.grant("w1", kinds, 100, 30);
+  EXPECT_TRUE(g.ok()) << g.status().message();
+  return g.ok() && !g->has_value();
+}
+
+// Runs one SQL statement on the file directly (outside the Store).
+void raw_exec(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  char* err = nullptr;
+  const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err);
+  EXPECT_EQ(rc, SQLITE_OK) << (err ? err : "");
+  sqlite3_free(err);
+  sqlite3_close(db);
+}
+
+// ---- schema ------------------------------------------------------------------------------------
+
+TEST_F(StoreTest, CreatesSchemaAndRecordsVersion) {
+  auto s = open_ok(db());
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  s.reset();
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(db().c_str(), &raw), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw, "SELECT MAX(version) FROM schema_version", -1, &st, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(st, 0), kSchemaVersion);
+  sqlite3_finalize(st);
+  ASSERT_EQ(sqlite3_prepare_v2(raw, "PRAGMA journal_mode", -1, &st, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
+  sqlite3_finalize(st);
+  sqlite3_close(raw);
+}
+
+TEST_F(StoreTest, ReopenKeepsDataAndVersion) {
+  {
+    auto s = open_ok(db());
+    ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
+  }
+  auto s = open_ok(db());
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto jobs = s->jobs();
+  ASSERT_TRUE(jobs.ok());
+  EXPECT_EQ(jobs->size(), 2u);
+}
+
+TEST_F(StoreTest, RefusesNewerSchema) {
+  open_ok(db()).reset();
+  raw_exec(db(), "INSERT INTO schema_version (version) VALUES (" + std::to_string(kSchemaVersion + 1) + ")");
+  auto s = Store::open(db());
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(s.status().message().find(db()), std::string::npos) << s.status().message();
+  EXPECT_NE(s.status().message().find("newer"), std::string::npos) << s.status().message();
+}
+
+TEST_F(StoreTest, RefusesGarbageFileNamingThePath) {
+  {
+    std::ofstream f(db("garbage.db"), std::ios::binary);
+    for (int i = 0; i < 512; ++i) f << "this is not an sqlite database ";
+  }
+  auto s = Store::open(db("garbage.db"));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().code(), ErrorCode::kCorrupt) << s.status().message();
+  EXPECT_NE(s.status().message().find(db("garbage.db")), std::string::npos) << s.status().message();
+}
+
+TEST_F(StoreTest, RefusesUnopenablePath) {
+  auto s = Store::open((dir_ / "no" / "such" / "dir" / "x.db").string());
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.status().message().find("no/such/dir"), std::string::npos) << s.status().message();
+}
+
+// ---- submit ------------------------------------------------------------------------------------
+
+TEST_F(StoreTest, SubmitMakesOneSpecialistJobPerClip) {
+  auto s = open_ok(db());
+  Song empty;
+  empty.song_id = "empty";
+  empty.source = "empty.mid";
+  empty.stretch = 1.0;
+  const Song a = make_song("a", 3), b = make_song("b", 1);
+  auto r = s->submit(submission("r1", {a, empty, b}, 4), 1234.5);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_FALSE(r->duplicate);
+  EXPECT_EQ(r->jobs_created, 4u);
+  EXPECT_EQ(r->songs_accepted, 2u);
+  ASSERT_EQ(r->rejected.size(), 1u);
+  EXPECT_EQ(r->rejected[0].source, "empty.mid");
+
+  auto jobs = s->jobs(r->queue_id);
+  ASSERT_TRUE(jobs.ok());
+  ASSERT_EQ(jobs->size(), 4u);
+  auto traj = music::make_trajectory(a);
+  ASSERT_TRUE(traj.ok());
+  const auto clips = music::split_clips(*traj, "a");
+  ASSERT_EQ(clips.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) {
+    const JobRecord& j = (*jobs)[i];
+    EXPECT_EQ(j.job_id, r->queue_id + "-" + std::to_string(i));
+    EXPECT_EQ(j.kind, JobKind::kSpecialist);
+    EXPECT_EQ(j.state, kQueued);
+    EXPECT_EQ(j.priority, 4);
+    EXPECT_EQ(j.song_id, "a");
+    EXPECT_EQ(j.clip_index, clips[i].index);
+    EXPECT_EQ(j.clip_start_step, clips[i].start_step);
+    EXPECT_EQ(j.clip_num_steps, clips[i].num_steps);
+    EXPECT_FLOAT_EQ(j.target_f1, 0.9f);
+    EXPECT_EQ(j.step_budget, 1'000'000u);
+  }
+  EXPECT_EQ((*jobs)[3].song_id, "b");
+  auto stored = s->song(r->queue_id, "a");
+  ASSERT_TRUE(stored.ok()) << stored.status().message();
+  EXPECT_EQ(*stored, a);
+  EXPECT_EQ(s->song(r->queue_id, "empty").status().code(), ErrorCode::kNotFound);
+
+  // The same request id again: the original answer, nothing new.
+  auto again = s->submit(submission("r1", {a, b, make_song("c", 5)}));
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_EQ(again->queue_id, r->queue_id);
+  EXPECT_EQ(again->jobs_created, 4u);
+  ASSERT_EQ(again->rejected.size(), 1u);
+  EXPECT_EQ(s->jobs()->size(), 4u);
+  auto counts = s->queue_counts();
+  ASSERT_TRUE(counts.ok());
+  ASSERT_EQ(counts->size(), 1u);
+  EXPECT_EQ((*counts)[0].queued, 4u);
+  EXPECT_EQ((*counts)[0].request_id, "r1");
+}
+
+TEST_F(StoreTest, SubmitRejectsBadSubmissions) {
+  auto s = open_ok(db());
+  EXPECT_EQ(s->submit(submission("", {make_song("a", 1)})).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(s->submit(submission("r", {})).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(s->submit(submission("r", {make_song("a", 1), make_song("a", 1)})).status().code(),
+            ErrorCode::kInvalidArgument);
+  Song empty;
+  empty.song_id = "e";
+  empty.stretch = 1;
+  auto all_bad = s->submit(submission("r", {empty}));
+  EXPECT_EQ(all_bad.status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(s->queue_counts()->size(), 0u);
+  // Nothing was stored, so the request id is still free.
+  auto ok = s->submit(submission("r", {make_song("a", 1)}));
+  ASSERT_TRUE(ok.ok());
+  EXPECT_FALSE(ok->duplicate);
+}
+
+TEST_F(StoreTest, SubmissionSurvivesAKilledProcess) {
+  int pipe_fds[2];
+  ASSERT_EQ(::pipe(pipe_fds), 0);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::close(pipe_fds[0]);
+    auto s = Store::open(db());
+    if (!s.ok()) ::_exit(2);
+    auto r = s.value()->submit(submission("crash", {make_song("a", 7), make_song("b", 2)}));
+    if (!r.ok() || r->jobs_created != 9) ::_exit(3);
+    const char byte = 1;
+    if (::write(pipe_fds[1], &byte, 1) != 1) ::_exit(4);
+    for (;;) ::pause();  // never closes the store: killed here
+  }
+  ::close(pipe_fds[1]);
+  char byte = 0;
+  ASSERT_EQ(::read(pipe_fds[0], &byte, 1), 1) << "the child failed before submit returned";
+  ::close(pipe_fds[0]);
+  ASSERT_EQ(::kill(child, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status));
+
+  auto s = open_ok(db());
+  auto jobs = s->jobs();
+  ASSERT_TRUE(jobs.ok());
+  EXPECT_EQ(jobs->size(), 9u);
+  for (const JobRecord& j : *jobs) EXPECT_EQ(j.state, kQueued);
+  auto counts = s->queue_counts();
+  ASSERT_EQ(counts->size(), 1u);
+  EXPECT_EQ((*counts)[0].queued, 9u);
+  auto again = s->submit(submission("crash", {make_song("a", 7), make_song("b", 2)}));
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_TRUE(s->song((*counts)[0].queue_id, "b").ok());
+}
+
+TEST_F(StoreTest, SubmissionSurvivesExitWithoutClose) {
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto s = Store::open(db(), {.synchronous = Synchronous::kNormal});
+    if (!s.ok()) ::_exit(2);
+    auto r = s.value()->submit(submission("exit", {make_song("a", 3)}));
+    ::_exit(r.ok() && r->jobs_created == 3 ? 0 : 3);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  ASSERT_EQ(WEXITSTATUS(status), 0);
+  auto s = open_ok(db());
+  EXPECT_EQ(s->jobs()->size(), 3u);
+}
+
+// ---- grant order -------------------------------------------------------------------------------
+
+TEST_F(StoreTest, GrantsHigherPriorityFirst) {
+  auto s = open_ok(db());
+  auto low = s->submit(submission("low", {make_song("a", 2)}, 0));
+  auto high = s->submit(submission("high", {make_song("a", 2)}, 5));
+  ASSERT_TRUE(low.ok() && high.ok());
+  EXPECT_EQ(grant_one(*s).queue_id, high->queue_id);
+  EXPECT_EQ(grant_one(*s).queue_id, high->queue_id);
+  EXPECT_EQ(grant_one(*s).queue_id, low->queue_id);
+  EXPECT_EQ(grant_one(*s).queue_id, low->queue_id);
+  EXPECT_TRUE(nothing_to_grant(*s));
+}
+
+TEST_F(StoreTest, AlternatesBetweenQueuesOfEqualPriority) {
+  auto s = open_ok(db());
+  auto a = s->submit(submission("a", {make_song("a", 3)}));
+  auto b = s->submit(submission("b", {make_song("b", 3)}));
+  ASSERT_TRUE(a.ok() && b.ok());
+  std::vector<std::string> order;
+  for (int i = 0; i < 6; ++i) {
+    JobRecord j = grant_one(*s);
+    order.push_back(j.queue_id);
+    if (i < 2) {
+      EXPECT_EQ(j.clip_index, 0u);  // oldest job of each queue first
+    }
+  }
+  EXPECT_EQ(order,
+            (std::vector<std::string>{a->queue_id, b->queue_id, a->queue_id, b->queue_id, a->queue_id, b->queue_id}));
+}
+
+TEST_F(StoreTest, GrantFiltersByKind) {
+  auto s = open_ok(db());
+  auto spec = s->submit(submission("spec", {make_song("a", 1)}));
+  auto eval = s->submit(submission("eval", {make_song("a", 1)}, 0, JobKind::kEval));
+  ASSERT_TRUE(spec.ok() && eval.ok());
+  EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kDagger}));
+  JobRecord j = grant_one(*s, 100, {JobKind::kEval});
+  EXPECT_EQ(j.queue_id, eval->queue_id);
+  EXPECT_EQ(j.kind, JobKind::kEval);
+  EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kEval}));
+  EXPECT_EQ(grant_one(*s, 100, {JobKind::kDagger, JobKind::kSpecialist}).queue_id, spec->queue_id);
+}
+
+TEST_F(StoreTest, DependentJobWaitsForItsDependency) {
+  auto s = open_ok(db());
+  auto q = s->submit(submission("q", {make_song("a", 1)}, 0));
+  ASSERT_TRUE(q.ok());
+  NewJob dagger;
+  dagger.queue_id = q->queue_id;
+  dagger.kind = JobKind::kDagger;
+  dagger.priority = 10;  // higher priority does not help a job whose dependency is not done
+  dagger.song_id = "a";
+  dagger.clip_index = 0;
+  dagger.depends_on = q->queue_id + "-0";
+  auto d = s->add_job(dagger);
+  ASSERT_TRUE(d.ok()) << d.status().message();
+  EXPECT_EQ(d->depends_on, q->queue_id + "-0");
+  EXPECT_EQ(d->job_id, q->queue_id + "-1");
+
+  JobRecord spec = grant_one(*s);
+  EXPECT_EQ(spec.job_id, q->queue_id + "-0");
+  EXPECT_TRUE(nothing_to_grant(*s));
+  ASSERT_TRUE(s->finish(spec.lease_id, JobOutcome::kFailed, "diverged").ok());  // back to queued
+  spec = grant_one(*s);
+  EXPECT_EQ(spec.job_id, q->queue_id + "-0");
+  EXPECT_TRUE(nothing_to_grant(*s));
+  ASSERT_TRUE(s->finish(spec.lease_id, JobOutcome::kSucceeded, "").ok());
+  JobRecord next = grant_one(*s);
+  EXPECT_EQ(next.job_id, d->job_id);
+  EXPECT_EQ(next.kind, JobKind::kDagger);
+
+  dagger.depends_on = "nope";
+  EXPECT_EQ(s->add_job(dagger).status().code(), ErrorCode::kNotFound);
+  dagger.depends_on = "";
+  dagger.clip_index = 9;
+  EXPECT_EQ(s->add_job(dagger).status().code(), ErrorCode::kNotFound);
+}
+
+TEST_F(StoreTest, ConcurrentStoresGrantEachJobOnce) {
+  constexpr int kJobs = 240;
+  constexpr int kThreads = 4;
+  {
+    auto s = open_ok(db());
+    ASSERT_TRUE(s->submit(submission("a", {make_song("a", kJobs / 2)})).ok());
+    ASSERT_TRUE(s->submit(submission("b", {make_song("b", kJobs / 2)})).ok());
+  }
+  std::mutex mu;
+  std::vector<std::string> granted;
+  std::vector<std::string> errors;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      auto s = Store::open(db(), {.synchronous = Synchronous::kNormal});
+      if (!s.ok()) {
+        std::lock_guard<std::mutex> lock(mu);
+        errors.push_back(s.status().message());
+        return;
+      }
+      for (;;) {
+        auto g = s.value()->grant("w" + std::to_string(t), {}, 100, 30);
+        std::lock_guard<std::mutex> lock(mu);
+        if (!g.ok()) {
+          errors.push_back(g.status().message());
+          return;
+        }
+        if (!g->has_value()) return;
+        granted.push_back((*g)->job_id);
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  EXPECT_TRUE(errors.empty()) << errors.front();
+  EXPECT_EQ(granted.size(), static_cast<size_t>(kJobs));
+  EXPECT_EQ(std::set<std::string>(granted.begin(), granted.end()).size(), static_cast<size_t>(kJobs));
+}
+
+// ---- leases ------------------------------------------------------------------------------------
+
+TEST_F(StoreTest, ExpiredLeaseRequeuesWithCheckpointAndRenewExtends) {
+  auto s = open_ok(db());
+  ASSERT_TRUE(s->submit(submission("q", {make_song("a", 1)})).ok());
+  JobRecord j = grant_one(*s, 100, {}, 10);
+  EXPECT_EQ(j.state, kLeased);
+  EXPECT_EQ(j.worker_id, "w1");
+  EXPECT_DOUBLE_EQ(j.lease_expires_unix_s, 110);
+  ASSERT_TRUE(s->progress(j.lease_id, 5000, 0.4f, 7).ok());
+  ASSERT_TRUE(s->progress(j.lease_id, 6000, 0.3f, 6).ok());  // f1 and checkpoint never go back
+  ASSERT_TRUE(s->renew(j.lease_id, 105, 10).ok());
+  auto n = s->expire(112);
+  ASSERT_TRUE(n.ok());
+  EXPECT_EQ(*n, 0);                                                       // renewed to 115
+  EXPECT_EQ(s->renew(j.lease_id, 116, 10).code(), ErrorCode::kNotFound);  // past its expiry
+  n = s->expire(115);
+  ASSERT_TRUE(n.ok());
+  EXPECT_EQ(*n, 1);
+
+  auto after = s->job(j.job_id);
+  ASSERT_TRUE(after.ok());
+  EXPECT_EQ(after->state, kQueued);
+  EXPECT_EQ(after->checkpoint_version, 7u);
+  EXPECT_FLOAT_EQ(after->best_f1, 0.4f);
+  EXPECT_EQ(after->env_steps, 6000u);
+  EXPECT_EQ(after->expirations, 1u);
+  EXPECT_EQ(after->attempts, 0u);
+  EXPECT_TRUE(after->lease_id.empty());
+  ASSERT_EQ(after->errors.size(), 1u);
+  EXPECT_NE(after->errors[0].find("expired"), std::string::npos);
+  EXPECT_EQ(s->renew(j.lease_id, 100, 10).code(), ErrorCode::kNotFound);
+  EXPECT_EQ(s->progress(j.lease_id, 1, 0, 1).code(), ErrorCode::kNotFound);
+
+  JobRecord again = grant_one(*s, 120, {}, 10);
+  EXPECT_EQ(again.job_id, j.job_id);
+  EXPECT_NE(again.lease_id, j.lease_id);
+  EXPECT_EQ(again.checkpoint_version, 7u);  // the next learner resumes here
+  EXPECT_EQ(again.leases, 2u);
+  EXPECT_EQ(s->finish(j.lease_id, JobOutcome::kSucceeded, "").code(), ErrorCode::kNotFound);  // stale lease
+  ASSERT_TRUE(s->finish(again.lease_id, JobOutcome::kSucceeded, "").ok());
+  EXPECT_EQ(s->job(j.job_id)->state, kSucceeded);
+}
+
+TEST_F(StoreTest, FailsAfterMaxAttemptsKeepingReasonsThenRetry) {
+  auto s = open_ok(db(), {.max_attempts = 3});
+  ASSERT_TRUE(s->submit(submission("q", {make_song("a", 1)})).ok());
+  for (int i = 1; i <= 3; ++i) {
+    JobRecord j = grant_one(*s);
+    ASSERT_TRUE(s->finish(j.lease_id, JobOutcome::kFailed, "reason " + std::to_string(i)).ok());
+    auto after = s->job(j.job_id);
+    EXPECT_EQ(after->attempts, static_cast<uint32_t>(i));
+    EXPECT_EQ(after->state, i < 3 ? kQueued : kFailed);
+  }
+  EXPECT_TRUE(nothing_to_grant(*s));
+  auto failed = s->jobs();
+  ASSERT_EQ(failed->size(), 1u);
+  const JobRecord& f = (*failed)[0];
+  ASSERT_EQ(f.errors.size(), 3u);
+  for (int i = 0; i < 3; ++i) EXPECT_NE(f.errors[i].find("reason " + std::to_string(i + 1)), std::string::npos);
+  EXPECT_NE(f.last_error.find("reason 3"), std::string::npos);
+  EXPECT_EQ((*s->queue_counts())[0].failed, 1u);
+
+  EXPECT_EQ(s->retry("nope").code(), ErrorCode::kNotFound);
+  ASSERT_TRUE(s->retry(f.job_id).ok());
+  EXPECT_EQ(s->retry(f.job_id).code(), ErrorCode::kInvalidArgument);  // queued now
+  auto retried = s->job(f.job_id);
+  EXPECT_EQ(retried->state, kQueued);
+  EXPECT_EQ(retried->attempts, 0u);
+  EXPECT_EQ(retried->errors.size(), 3u);
+  EXPECT_EQ(grant_one(*s).job_id, f.job_id);
+}
+
+TEST_F(StoreTest, CancelQueueEndsItsLeasesAndRetryRequeues) {
+  auto s = open_ok(db());
+  auto q = s->submit(submission("q", {make_song("a", 3)}));
+  auto other = s->submit(submission("other", {make_song("b", 1)}, -1));
+  ASSERT_TRUE(q.ok() && other.ok());
+  JobRecord held = grant_one(*s);
+  EXPECT_EQ(held.queue_id, q->queue_id);
+  ASSERT_TRUE(s->cancel(q->queue_id).ok());
+  EXPECT_EQ(s->renew(held.lease_id, 100, 30).code(), ErrorCode::kNotFound);  // the worker learns to stop
+  EXPECT_EQ(grant_one(*s).queue_id, other->queue_id);
+  EXPECT_TRUE(nothing_to_grant(*s));
+  auto counts = s->queue_counts();
+  ASSERT_EQ(counts->size(), 2u);
+  EXPECT_EQ((*counts)[0].cancelled, 3u);
+  EXPECT_EQ((*counts)[1].leased, 1u);
+  EXPECT_EQ(s->cancel("nope").code(), ErrorCode::kNotFound);
+  EXPECT_EQ(s->cancel(q->queue_id + "-0").code(), ErrorCode::kInvalidArgument);  // already cancelled
+
+  ASSERT_TRUE(s->retry(q->queue_id).ok());
+  EXPECT_EQ((*s->queue_counts())[0].queued, 3u);
+  ASSERT_TRUE(s->cancel(q->queue_id + "-1").ok());
+  EXPECT_EQ(s->job(q->queue_id + "-1")->state, kCancelled);
+  EXPECT_EQ((*s->queue_counts())[0].queued, 2u);
+}
+
+TEST_F(StoreTest, WorkerCancelledOutcomeCancelsTheJob) {
+  auto s = open_ok(db());
+  ASSERT_TRUE(s->submit(submission("q", {make_song("a", 1)})).ok());
+  JobRecord j = grant_one(*s);
+  ASSERT_TRUE(s->finish(j.lease_id, JobOutcome::kCancelled, "operator stop").ok());
+  EXPECT_EQ(s->job(j.job_id)->state, kCancelled);
+}
+
+// ---- throughput (printed, not asserted) --------------------------------------------------------
+
+TEST_F(StoreTest, GrantThroughput) {
+  // 2,089 jobs: 20 songs of 100 clips and one of 89.
+  std::vector<Song> songs;
+  for (int i = 0; i < 20; ++i) songs.push_back(make_song("s" + std::to_string(i), 100));
+  songs.push_back(make_song("last", 89));
+  for (Synchronous sync : {Synchronous::kNormal, Synchronous::kFull}) {
+    const char* name = sync == Synchronous::kFull ? "FULL" : "NORMAL";
+    const std::string path = db(std::string("throughput_") + name + ".db");
+    auto s = open_ok(path, {.synchronous = sync});
+    ASSERT_NE(s, nullptr);
+    const auto t0 = std::chrono::steady_clock::now();
+    auto r = s->submit(submission("bulk", songs));
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ASSERT_EQ(r->jobs_created, 2089u);
+    const auto t1 = std::chrono::steady_clock::now();
+    int granted = 0;
+    for (;;) {
+      auto g = s->grant("w", {}, 100, 30);
+      ASSERT_TRUE(g.ok()) << g.status().message();
+      if (!g->has_value()) break;
+      ++granted;
+    }
+    const auto t2 = std::chrono::steady_clock::now();
+    EXPECT_EQ(granted, 2089);
+    const double submit_s = std::chrono::duration<double>(t1 - t0).count();
+    const double grant_s = std::chrono::duration<double>(t2 - t1).count();
+    std::printf("[ throughput ] synchronous=%s: submit 2089 jobs %.3f s; %d durable grants in %.3f s = %.0f grants/s\n",
+                name, submit_s, granted, grant_s, granted / grant_s);
+  }
+}
+
+}  // namespace
+}  // namespace pianola::scheduler
