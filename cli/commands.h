@@ -13,5 +13,10 @@ Command ckpt_command();   // ckpt_command.cpp: pianola ckpt list | pull | serve
 Command actor_command();  // actor_command.cpp: pianola actor
 Command train_command();  // train_command.cpp: pianola train
 Command eval_command();   // eval_command.cpp: pianola eval
+Command scheduler_command();  // scheduler_command.cpp: pianola scheduler
+Command submit_command();     // submit_command.cpp: pianola submit
+Command status_command();     // status_command.cpp: pianola status
+Command cancel_command();     // status_command.cpp: pianola cancel
+Command retry_command();      // status_command.cpp: pianola retry
 
 }  // namespace pianola

@@ -12,6 +12,8 @@ std::vector<pianola::Command> all_commands() {
   return {
       pianola::topic_command(), pianola::bench_command(), pianola::song_command(),  pianola::env_command(),
       pianola::ckpt_command(),  pianola::actor_command(), pianola::train_command(), pianola::eval_command(),
+      pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
+      pianola::cancel_command(), pianola::retry_command(),
   };
 }
 

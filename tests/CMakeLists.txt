@@ -46,3 +46,5 @@ pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_te
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
 pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler)
+# the scheduler daemon and its commands as real processes (real topic names: SERIAL).
+pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler)

@@ -1,0 +1,142 @@
+// `pianola status [QUEUE]`, `pianola cancel ID`, `pianola retry ID`: ControlRequests to the
+// scheduler, each answered by the ControlReply with the same request id.
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <mutex>
+#include <optional>
+#include <random>
+
+#include "cli/commands.h"
+#include "cli/job_args.h"
+#include "common/args.h"
+#include "common/bus.h"
+#include "common/json.h"
+#include "common/topics.h"
+
+namespace pianola {
+namespace {
+
+const std::vector<FlagSpec> kFlags = {
+    {"json", false, "print the reply body as JSON"},
+    {"timeout", true, "give up after S seconds without a reply (default 15)"},
+    {"help", false, "show this help"},
+};
+
+int fail(const std::string& verb, const Status& st) {
+  std::fprintf(stderr, "pianola %s: %s\n", verb.c_str(), st.message().c_str());
+  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
+}
+
+// Sends one ControlRequest and waits for its reply, re-sending every 2 s (status, cancel and retry
+// are all safe to repeat).
+Result<ControlReply> ask(const Args& args, const std::string& verb, const std::string& target, double timeout_s) {
+  BusOptions bo = args.bus_options();
+  bo.participant_name = "pianola-" + verb;
+  auto bus = Bus::open(bo);
+  if (!bus.ok()) return bus.status();
+  std::random_device rd;
+  char id[48];
+  std::snprintf(id, sizeof id, "%s-%08x%08x", verb.c_str(), rd(), rd());
+  ControlRequest req{id, process_id(verb), verb, target};
+  std::mutex mu;
+  std::condition_variable cv;
+  std::optional<ControlReply> reply;
+  SubscribeOptions<ControlReply> so;
+  so.accept = [&](const ControlReply& r) -> Invalid {
+    return r.request_id == req.request_id ? Invalid() : Invalid("another request");
+  };
+  auto sub = (*bus)->subscribe<ControlReply>(
+      topics::kControlReplies,
+      [&](const ControlReply& r) {
+        std::lock_guard lock(mu);
+        if (!reply) reply = r;
+        cv.notify_all();
+      },
+      so);
+  if (!sub.ok()) return sub.status();
+  auto pub = (*bus)->publisher<ControlRequest>(topics::kControlRequests);
+  if (!pub.ok()) return pub.status();
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000));
+  if (!pub->wait_for_readers(
+          1, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())))
+    return timeout_error("no scheduler on domain " + std::to_string(bo.domain) + " (is `pianola scheduler` running?)");
+  std::unique_lock lock(mu);
+  while (!reply && std::chrono::steady_clock::now() < deadline) {
+    lock.unlock();
+    const Status st = pub->write(req);
+    lock.lock();
+    if (!st.ok()) std::fprintf(stderr, "pianola %s: sending: %s (retrying)\n", verb.c_str(), st.message().c_str());
+    cv.wait_until(lock, std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(2)),
+                  [&] { return reply.has_value(); });
+  }
+  if (!reply) return timeout_error("no reply from the scheduler within " + std::to_string(timeout_s) + " s");
+  return *reply;
+}
+
+// The value of the top-level string field "text" of the status body (a human table).
+std::string text_field(const std::string& body) {
+  const std::string key = "\"text\":\"";
+  size_t p = body.rfind(key);
+  if (p == std::string::npos) return body;
+  std::string out;
+  for (p += key.size(); p < body.size() && body[p] != '"'; ++p) {
+    if (body[p] == '\\' && p + 1 < body.size()) {
+      const char c = body[++p];
+      out += c == 'n' ? '\n' : c == 't' ? '\t' : c;
+    } else {
+      out += body[p];
+    }
+  }
+  return out;
+}
+
+int run_verb(const std::string& verb, int argc, char** argv) {
+  auto args = Args::parse(argc, argv, 2, kFlags, true);
+  if (!args.ok()) return fail(verb, args.status());
+  const bool status = verb == "status";
+  if (args->has("help")) {
+    std::printf("usage: pianola %s\n\n%s",
+                status ? "status [QUEUE] [--json] [--timeout S]" : (verb + " QUEUE|JOB [--json] [--timeout S]").c_str(),
+                flag_help(kFlags, true).c_str());
+    return 0;
+  }
+  const auto& pos = args->positionals();
+  if (pos.size() > 1 || (!status && pos.size() != 1))
+    return fail(verb, invalid_argument(status ? "give at most one queue id" : "give one queue or job id"));
+  auto timeout = args->get_double("timeout", 15.0);
+  if (!timeout.ok()) return fail(verb, timeout.status());
+  if (!(*timeout > 0 && *timeout < 1e6))
+    return fail(verb, invalid_argument("--timeout must be a number of seconds > 0"));
+  auto reply = ask(*args, verb, pos.empty() ? "" : pos[0], *timeout);
+  if (!reply.ok()) return fail(verb, reply.status());
+  if (!reply->ok) {
+    if (args->has("json")) std::printf("%s\n", to_json(*reply).c_str());
+    std::fprintf(stderr, "pianola %s: %s\n", verb.c_str(), reply->error.c_str());
+    return 1;
+  }
+  if (args->has("json"))
+    std::printf("%s\n", reply->body_json.c_str());
+  else if (status)
+    std::printf("%s", text_field(reply->body_json).c_str());
+  else
+    std::printf("%s %s: done\n", verb.c_str(), pos[0].c_str());
+  return 0;
+}
+
+}  // namespace
+
+Command status_command() {
+  return {"status", "queues and jobs of the scheduler",
+          [](int argc, char** argv) { return run_verb("status", argc, argv); }};
+}
+Command cancel_command() {
+  return {"cancel", "cancel a queue or job", [](int argc, char** argv) { return run_verb("cancel", argc, argv); }};
+}
+Command retry_command() {
+  return {"retry", "queue a failed or cancelled job (or queue) again",
+          [](int argc, char** argv) { return run_verb("retry", argc, argv); }};
+}
+
+}  // namespace pianola

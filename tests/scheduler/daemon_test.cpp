@@ -1,0 +1,203 @@
+// The scheduler daemon and `pianola submit` / `status` as real processes over loopback DDS: a
+// submission survives kill -9 of the scheduler right after it was answered, repeats are idempotent,
+// unparsable songs are rejected by name, leases are granted over DDS, SIGTERM stops it cleanly.
+#include <condition_variable>
+#include <filesystem>
+#include <mutex>
+#include <optional>
+#include <signal.h>
+
+#include <gtest/gtest.h>
+
+#include "common/process.h"
+#include "common/topics.h"
+#include "tests/common/test_bus.h"
+
+namespace pianola {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+std::string temp_dir() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  fs::path p =
+      fs::temp_directory_path() / ("pianola-sched-" + std::string(info->name()) + "-" + std::to_string(getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+ChildProcess spawn(std::vector<std::string> args, bool capture) {
+  std::vector<std::string> argv = {PIANOLA_BINARY};
+  argv.insert(argv.end(), args.begin(), args.end());
+  for (const char* a : {"--dds", "cyclone", "--domain"}) argv.emplace_back(a);
+  argv.push_back(std::to_string(PIANOLA_TEST_DOMAIN));
+  auto c = ChildProcess::spawn(argv, {{}, capture});
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return std::move(c).value();
+}
+
+struct Outcome {
+  int code = -1;
+  std::string out;
+};
+
+Outcome run(std::vector<std::string> args) {
+  ChildProcess c = spawn(std::move(args), true);
+  Outcome r;
+  r.out = c.read_stdout();
+  r.code = c.wait(30s).value_or(-1);
+  return r;
+}
+
+// The string value of the first "key":"..." in a JSON text, or "".
+std::string field(const std::string& json, const std::string& key) {
+  const std::string k = "\"" + key + "\":";
+  size_t p = json.find(k);
+  if (p == std::string::npos) return "";
+  p = json.find('"', p + k.size());
+  if (p == std::string::npos) return "";
+  const size_t e = json.find('"', p + 1);
+  return json.substr(p + 1, e - p - 1);
+}
+
+size_t count(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+  return n;
+}
+
+TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
+  const std::string dir = temp_dir(), db = dir + "/db";
+  const std::string rid = "daemon-test-" + std::to_string(getpid());
+  ChildProcess sched = spawn({"scheduler", "--db", db}, false);
+
+  Outcome sub = run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--json", "--request-id", rid});
+  ASSERT_EQ(sub.code, 0) << sub.out;
+  const std::string queue = field(sub.out, "queue_id");
+  ASSERT_FALSE(queue.empty()) << sub.out;
+  EXPECT_NE(sub.out.find("\"jobs_created\":2"), std::string::npos) << sub.out;
+  // The reply came after the commit: a kill -9 right now loses nothing.
+  sched.signal(SIGKILL);
+  EXPECT_EQ(sched.wait(10s).value_or(-1), 128 + SIGKILL);
+
+  sched = spawn({"scheduler", "--db", db}, false);
+  Outcome st = run({"status", queue, "--json"});
+  ASSERT_EQ(st.code, 0) << st.out;
+  EXPECT_EQ(field(st.out, "queue_id"), queue) << st.out;
+  EXPECT_EQ(count(st.out, "\"state\":\"queued\""), 2u) << st.out;
+  EXPECT_NE(st.out.find("\"queued\":2"), std::string::npos) << st.out;
+  Outcome human = run({"status"});
+  EXPECT_EQ(human.code, 0);
+  EXPECT_NE(human.out.find(queue), std::string::npos) << human.out;
+
+  // The same request id again: the same queue, nothing new.
+  Outcome again = run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--json", "--request-id", rid});
+  ASSERT_EQ(again.code, 0) << again.out;
+  EXPECT_EQ(field(again.out, "queue_id"), queue);
+  EXPECT_NE(again.out.find("\"jobs_created\":0"), std::string::npos) << again.out;
+  Outcome st2 = run({"status", queue, "--json"});
+  EXPECT_EQ(count(st2.out, "\"job_id\""), 2u) << st2.out;
+
+  // A missing file is rejected by name; the rest is accepted.
+  const std::string missing = dir + "/no_such_song.mid";
+  Outcome part = run({"submit", missing, "--builtin", "chord_progression", "--json"});
+  ASSERT_EQ(part.code, 0) << part.out;
+  EXPECT_NE(part.out.find(missing), std::string::npos) << part.out;
+  EXPECT_NE(part.out.find("\"songs_accepted\":1"), std::string::npos) << part.out;
+  EXPECT_NE(field(part.out, "queue_id"), queue);
+  // Nothing parsable at all: exit 1, nothing sent.
+  EXPECT_EQ(run({"submit", missing, "--timeout", "3"}).code, 1);
+  // Unknown verbs and queues are answered with an error, and the daemon carries on.
+  EXPECT_EQ(run({"status", "no-such-queue"}).code, 1);
+  EXPECT_EQ(run({"cancel", "no-such-job"}).code, 1);
+
+  // A worker's LeaseRequest gets a LeaseGrant with the song and clip.
+  auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test");
+  ASSERT_NE(bus, nullptr);
+  const std::string worker = "test-worker-" + std::to_string(getpid());
+  std::mutex mu;
+  std::condition_variable cv;
+  std::optional<LeaseGrant> grant;
+  SubscribeOptions<LeaseGrant> so;
+  so.accept = [&](const LeaseGrant& g) -> Invalid { return g.worker_id == worker ? Invalid() : "other"; };
+  auto grants = bus->subscribe<LeaseGrant>(
+      topics::kLeaseGrants,
+      [&](const LeaseGrant& g) {
+        std::lock_guard lock(mu);
+        grant = g;
+        cv.notify_all();
+      },
+      so);
+  ASSERT_TRUE(grants.ok()) << grants.status().message();
+  auto requests = bus->publisher<LeaseRequest>(topics::kLeaseRequests);
+  ASSERT_TRUE(requests.ok());
+  ASSERT_TRUE(requests->wait_for_readers(1, 15s));
+  ASSERT_TRUE(grants->wait_for_writers(1, 15s));
+  LeaseRequest req;
+  req.request_id = "lease-" + worker;
+  req.worker_id = worker;
+  req.role = WorkerRole::kLearner;
+  req.kinds = {JobKind::kSpecialist};
+  req.slots = 1;
+  req.host = "localhost";
+  ASSERT_TRUE(requests->write(req).ok());
+  {
+    std::unique_lock lock(mu);
+    ASSERT_TRUE(cv.wait_for(lock, 15s, [&] { return grant.has_value(); })) << "no lease grant";
+  }
+  EXPECT_EQ(grant->request_id, req.request_id);
+  EXPECT_FALSE(grant->lease_id.empty());
+  EXPECT_EQ(grant->kind, JobKind::kSpecialist);
+  EXPECT_FALSE(grant->song_spec.notes.empty());
+  EXPECT_EQ(grant->clip_spec.song_id, grant->song_spec.song_id);
+  EXPECT_GT(grant->clip_spec.num_steps, 0u);
+  EXPECT_EQ(grant->lease_timeout_s, 30.0);
+  EXPECT_NE(grant->seed, 0u);
+  Outcome leased = run({"status", "--json"});
+  EXPECT_NE(leased.out.find("\"worker\":\"" + worker + "\""), std::string::npos) << leased.out;
+
+  // The worker's heartbeat keeps the lease; a failed result puts the job back with its reason.
+  auto beats = bus->publisher<Heartbeat>(topics::kHeartbeats);
+  auto results = bus->publisher<JobResult>(topics::kJobResults);
+  ASSERT_TRUE(beats.ok());
+  ASSERT_TRUE(results.ok());
+  ASSERT_TRUE(results->wait_for_readers(1, 15s));
+  Heartbeat hb;
+  hb.worker_id = worker;
+  hb.role = WorkerRole::kLearner;
+  hb.lease_ids = {grant->lease_id};
+  hb.host = "localhost";
+  ASSERT_TRUE(beats->write(hb).ok());
+  JobResult failed;
+  failed.lease_id = grant->lease_id;
+  failed.job_id = grant->job_id;
+  failed.worker_id = worker;
+  failed.outcome = JobOutcome::kFailed;
+  failed.reason = "test: the learner ran out of memory";
+  ASSERT_TRUE(results->write(failed).ok());
+  const std::string job_json = "\"job_id\":\"" + grant->job_id + "\"";
+  auto job_status = [&] {
+    const std::string all = run({"status", "--json"}).out;
+    const size_t p = all.find(job_json);
+    return p == std::string::npos ? std::string() : all.substr(p, all.find('}', p) - p);
+  };
+  ASSERT_TRUE(wait_until([&] { return job_status().find("\"attempts\":1") != std::string::npos; }, 20000ms))
+      << job_status();
+  const std::string back = job_status();
+  EXPECT_NE(back.find("\"state\":\"queued\""), std::string::npos) << back;
+  EXPECT_NE(back.find("out of memory"), std::string::npos) << back;
+  // Operators: cancel, then retry, the same job.
+  EXPECT_EQ(run({"cancel", grant->job_id}).code, 0);
+  EXPECT_NE(job_status().find("\"state\":\"cancelled\""), std::string::npos) << job_status();
+  EXPECT_EQ(run({"retry", grant->job_id}).code, 0);
+  EXPECT_NE(job_status().find("\"state\":\"queued\""), std::string::npos) << job_status();
+
+  sched.signal(SIGTERM);
+  EXPECT_EQ(sched.wait(15s).value_or(-1), 0);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace pianola
