@@ -22,6 +22,7 @@
 #include "common/checkpoint_transport.h"
 #include "common/json.h"
 #include "common/log.h"
+#include "common/process.h"
 #include "common/shutdown.h"
 
 namespace pianola {
@@ -104,8 +105,6 @@ std::string human_age(double s) {
     std::snprintf(buf, sizeof buf, "%.0fd", s / 86400);
   return buf;
 }
-
-double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 Result<std::unique_ptr<Bus>> open_bus(const Args& args, const std::string& name) {
   BusOptions bo = args.bus_options();
@@ -347,12 +346,6 @@ class Store {
 std::string seconds_text(double s) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%g s", s);
-  return buf;
-}
-
-std::string host_name() {
-  char buf[256] = {};
-  if (::gethostname(buf, sizeof buf - 1) != 0) return "unknown";
   return buf;
 }
 

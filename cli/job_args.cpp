@@ -5,6 +5,7 @@
 #include "actors/music/builtin.h"
 #include "actors/music/midi.h"
 #include "common/archive.h"
+#include "common/process.h"
 
 namespace pianola {
 
@@ -90,10 +91,6 @@ std::string default_job_id(const Song& song, uint32_t clip) {
   return title + "-" + song.song_id.substr(0, 8) + "-c" + std::to_string(clip);
 }
 
-std::string process_id(const std::string& role) {
-  char host[256] = "";
-  gethostname(host, sizeof host - 1);
-  return role + "@" + host + ":" + std::to_string(getpid());
-}
+std::string process_id(const std::string& role) { return role + "@" + host_name() + ":" + std::to_string(getpid()); }
 
 }  // namespace pianola

@@ -11,6 +11,7 @@
 #include <thread>
 #include <utility>
 
+#include "common/process.h"
 #include "common/sha256.h"
 
 namespace pianola {
@@ -28,8 +29,6 @@ std::string hex(const std::array<uint8_t, 32>& digest) {
   }
   return out;
 }
-
-double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 std::string describe(const std::string& job_id, uint64_t version) {
   return "checkpoint '" + job_id + "' v" + std::to_string(version);

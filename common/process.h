@@ -44,6 +44,12 @@ class ChildProcess {
   bool reaped_ = false;
 };
 
+// This machine's host name ("unknown" if it cannot be read).
+std::string host_name();
+
+// Wall-clock time in seconds since the Unix epoch (for timestamps on the wire and on disk).
+double unix_now();
+
 // Path of the running executable (/proc/self/exe).
 std::string self_executable();
 

@@ -14,6 +14,7 @@
 #include "common/archive.h"
 #include "common/checkpoint_transport.h"
 #include "common/log.h"
+#include "common/process.h"
 #include "common/topics.h"
 #include "learner/droq.h"
 #include "learner/rate_limiter.h"
@@ -24,8 +25,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
-
-double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 // v<version>.pnl -> version, or 0.
 uint64_t file_version(const fs::path& p) {

@@ -8,16 +8,16 @@
 #include <thread>
 #include <variant>
 
+#include "common/hash.h"
 #include "common/json.h"
 #include "common/log.h"
+#include "common/process.h"
 #include "common/topics.h"
 
 namespace pianola::scheduler {
 namespace {
 
 constexpr const char* kLog = "scheduler";
-
-double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 const char* kind_name(JobKind k) {
   switch (k) {
@@ -247,14 +247,7 @@ class Daemon {
 
 }  // namespace
 
-uint64_t job_seed(const std::string& job_id) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : job_id) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
+uint64_t job_seed(const std::string& job_id) { return fnv1a64(job_id); }
 
 Result<std::string> status_json(Store& store, const std::string& queue_id) {
   auto counts = store.queue_counts();

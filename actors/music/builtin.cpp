@@ -4,15 +4,10 @@
 #include <cstdio>
 #include <initializer_list>
 
+#include "common/hash.h"
+
 namespace pianola::music {
 namespace {
-
-void mix(uint64_t& h, uint64_t v) {
-  for (int i = 0; i < 8; ++i) {
-    h ^= (v >> (8 * i)) & 0xff;
-    h *= 1099511628211ull;  // FNV-1a 64-bit prime
-  }
-}
 
 uint64_t micros(double s) { return static_cast<uint64_t>(std::llround(s * 1e6)); }
 
@@ -41,22 +36,22 @@ Song finish(Writer w, const std::string& name, double stretch) {
 }  // namespace
 
 std::string song_content_id(const Song& song) {
-  uint64_t h = 14695981039346656037ull;  // FNV-1a 64-bit offset basis
-  mix(h, song.notes.size());
+  Fnv1a64 h;
+  h.add_u64(song.notes.size());
   for (const auto& n : song.notes) {
-    mix(h, n.pitch);
-    mix(h, n.velocity);
-    mix(h, micros(n.onset_s));
-    mix(h, micros(n.offset_s));
+    h.add_u64(n.pitch);
+    h.add_u64(n.velocity);
+    h.add_u64(micros(n.onset_s));
+    h.add_u64(micros(n.offset_s));
   }
-  mix(h, song.sustain.size());
+  h.add_u64(song.sustain.size());
   for (const auto& e : song.sustain) {
-    mix(h, micros(e.time_s));
-    mix(h, e.value);
+    h.add_u64(micros(e.time_s));
+    h.add_u64(e.value);
   }
-  mix(h, micros(song.stretch));
+  h.add_u64(micros(song.stretch));
   char buf[17];
-  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h.value()));
   return buf;
 }
 

@@ -11,34 +11,15 @@
 #include "actors/env/config.h"
 #include "actors/policy/policy.h"
 #include "common/archive.h"
+#include "common/hash.h"
 #include "common/log.h"
+#include "common/process.h"
 #include "common/topics.h"
 
 namespace pianola::actor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-uint64_t splitmix(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
-
-uint64_t hash_string(const std::string& s) {
-  uint64_t h = 14695981039346656037ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
-
-std::string host_name() {
-  char buf[256] = "";
-  gethostname(buf, sizeof buf - 1);
-  return buf;
-}
-
-double unix_now() { return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count(); }
 
 // The latest policy of the job, replaced from the DDS callback, read by the stepping thread.
 struct PolicySlot {
@@ -53,7 +34,7 @@ struct PolicySlot {
 }  // namespace
 
 uint64_t episode_seed(uint64_t run_seed, const std::string& job_id, const std::string& actor_id, uint64_t episode) {
-  return splitmix(splitmix(splitmix(run_seed) ^ hash_string(job_id)) ^ hash_string(actor_id)) ^ splitmix(episode);
+  return splitmix64(splitmix64(splitmix64(run_seed) ^ fnv1a64(job_id)) ^ fnv1a64(actor_id)) ^ splitmix64(episode);
 }
 
 Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
