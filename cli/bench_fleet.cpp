@@ -8,8 +8,8 @@
 #include <map>
 #include <mutex>
 #include <random>
-#include <thread>
 #include <signal.h>
+#include <thread>
 #include <unistd.h>
 
 #include "actors/env/task.h"
@@ -85,8 +85,7 @@ int bench_fleet_main(int argc, char** argv) {
   const double baseline = single_env_rate(3.0);
 
   const BusOptions bo = args->bus_options();
-  const std::vector<std::string> dds = {"--dds", std::string(vendor_name(bo.vendor)), "--domain",
-                                        std::to_string(bo.domain)};
+  const std::vector<std::string> dds = bus_flags(bo);
   const std::string job = "bench-fleet-" + std::to_string(getpid());
   const auto dir = std::filesystem::temp_directory_path() / job;
   std::vector<std::string> largv = {

@@ -72,8 +72,7 @@ int run(int argc, char** argv) {
   const std::string job = args->get_or("job", default_job_id(*song, static_cast<uint32_t>(*clip)));
 
   const BusOptions bo = args->bus_options();
-  std::vector<std::string> dds = {"--dds", std::string(vendor_name(bo.vendor)), "--domain", std::to_string(bo.domain)};
-  if (!bo.config_file.empty()) dds.insert(dds.end(), {"--dds-config", bo.config_file});
+  const std::vector<std::string> dds = bus_flags(bo);
 
   const std::string exe = self_executable();
   std::vector<std::string> learner_argv = {exe, "learner", "--job", job};

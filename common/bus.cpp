@@ -13,7 +13,8 @@ const char* type_name(TypeId id) {
     return #T;
     PIANOLA_MESSAGE_TYPES(PIANOLA_TYPE_CASE)
 #undef PIANOLA_TYPE_CASE
-    case TypeId::kCount: break;
+    case TypeId::kCount:
+      break;
   }
   return "?";
 }
@@ -53,6 +54,13 @@ Result<BusOptions> bus_options_from_env() {
   }
   if (const char* v = std::getenv("PIANOLA_DDS_CONFIG"); v && *v) o.config_file = v;
   return o;
+}
+
+std::vector<std::string> bus_flags(const BusOptions& opts) {
+  std::vector<std::string> f = {"--dds", std::string(vendor_name(opts.vendor)), "--domain",
+                                std::to_string(opts.domain)};
+  if (!opts.config_file.empty()) f.insert(f.end(), {"--dds-config", opts.config_file});
+  return f;
 }
 
 Result<bool> apply_bus_flag(BusOptions& opts, std::string_view flag, std::string_view value) {

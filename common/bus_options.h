@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "common/status.h"
 
@@ -34,5 +35,8 @@ Result<BusOptions> bus_options_from_env();
 
 // Applies one flag (--dds, --domain, --dds-config) to `opts`. Returns true if `flag` was one of them.
 Result<bool> apply_bus_flag(BusOptions& opts, std::string_view flag, std::string_view value);
+
+// The flags that put a child process on the same bus: --dds, --domain and, when set, --dds-config.
+std::vector<std::string> bus_flags(const BusOptions& opts);
 
 }  // namespace pianola
