@@ -295,9 +295,8 @@ class Store {
     };
     Key key;
     if (!dir_job.empty()) {
-      const std::string stem = fs::path(path).stem().string();  // "v12"
-      auto v = parse_u64(stem.size() > 1 && stem[0] == 'v' ? stem.substr(1) : std::string(), "version");
-      if (!v.ok()) return skip(path, "the name is not v<version>.pnl (layout: DIR/<job>/v<version>.pnl)");
+      const auto v = checkpoint_file_version(fs::path(path).filename().string());
+      if (!v) return skip(path, "the name is not v<version>.pnl (layout: DIR/<job>/v<version>.pnl)");
       key = {dir_job, *v};
       if (auto j = meta("job_id"); j && *j != dir_job)
         return skip(path, "its metadata says job_id '" + *j + "', its directory says '" + dir_job + "'");

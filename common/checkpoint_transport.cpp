@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <array>
+#include <charconv>
 #include <condition_variable>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <iterator>
 #include <limits>
@@ -104,6 +106,23 @@ struct CheckpointPublisher::Impl {
   mutable std::mutex mu;
   std::map<VersionKey, Writers> served;  // guarded by mu
 };
+
+std::string checkpoint_file_path(const std::string& dir, const std::string& job_id, uint64_t version) {
+  return (std::filesystem::path(dir) / job_id / ("v" + std::to_string(version) + ".pnl")).string();
+}
+
+std::optional<uint64_t> checkpoint_file_version(const std::string& file_name) {
+  constexpr std::string_view kExt = ".pnl";
+  if (file_name.size() < 2 + kExt.size() || file_name[0] != 'v' ||
+      file_name.compare(file_name.size() - kExt.size(), kExt.size(), kExt) != 0)
+    return std::nullopt;
+  const char* begin = file_name.data() + 1;
+  const char* end = file_name.data() + file_name.size() - kExt.size();
+  uint64_t v = 0;
+  auto [ptr, ec] = std::from_chars(begin, end, v);
+  if (ec != std::errc() || ptr != end) return std::nullopt;
+  return v;
+}
 
 Result<std::unique_ptr<CheckpointPublisher>> CheckpointPublisher::create(Bus& bus, std::string origin,
                                                                          int keep_versions) {

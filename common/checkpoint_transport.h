@@ -29,6 +29,11 @@ namespace pianola {
 
 inline constexpr uint32_t kCheckpointChunkBytes = 1 << 20;  // 1 MiB (platform notes: faster than one blob)
 
+// The on-disk layout learners write and `pianola ckpt serve` reads: DIR/<job>/v<version>.pnl.
+std::string checkpoint_file_path(const std::string& dir, const std::string& job_id, uint64_t version);
+// The version in a file name "v<version>.pnl" (decimal digits only), or std::nullopt.
+std::optional<uint64_t> checkpoint_file_version(const std::string& file_name);
+
 // Publishes checkpoints. Keeps the last `keep_versions` versions per job available (older
 // instances are unregistered so late joiners do not fetch them); `keep_versions` <= 0 keeps every
 // version (a store). "Last" means highest version number, not most recently published.

@@ -27,11 +27,7 @@ using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
 // v<version>.pnl -> version, or 0.
-uint64_t file_version(const fs::path& p) {
-  const std::string name = p.filename().string();
-  if (name.size() < 6 || name[0] != 'v' || p.extension() != ".pnl") return 0;
-  return std::strtoull(name.c_str() + 1, nullptr, 10);
-}
+uint64_t file_version(const fs::path& p) { return checkpoint_file_version(p.filename().string()).value_or(0); }
 
 std::vector<fs::path> checkpoint_files(const std::string& dir, const std::string& job) {
   std::vector<fs::path> files;
@@ -237,11 +233,11 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
     a.metadata["policy.architecture"] = policy::kArchitecture;
     a.metadata["created_unix_s"] = std::to_string(unix_now());
     const auto bytes = encode_archive(a);
-    const fs::path dir = fs::path(o.checkpoint_dir) / o.job_id;
+    const std::string path = checkpoint_file_path(o.checkpoint_dir, o.job_id, version);
+    const fs::path dir = fs::path(path).parent_path();
     std::error_code ec;
     fs::create_directories(dir, ec);
     if (ec) return unavailable("cannot create checkpoint directory " + dir.string() + ": " + ec.message());
-    const std::string path = (dir / ("v" + std::to_string(version) + ".pnl")).string();
     PIANOLA_RETURN_IF_ERROR(write_file_atomic(path, bytes));
     PIANOLA_RETURN_IF_ERROR((*ckpt_pub)->publish(o.job_id, version, agent.updates(), env_steps, bytes));
     report.checkpoint_path = path;
