@@ -75,8 +75,8 @@ int run(int argc, char** argv) {
     if (!k.ok()) return fail(k.status().with_context("the song has " + std::to_string(clips.size()) + " clips"));
     which.push_back(static_cast<uint32_t>(*k));
   } else if (!args->has("all-clips") && own_song.ok() && *own_song == song->song_id) {
-    const long long k =
-        std::atoll(archive->get("clip_index", path).ok() ? archive->get("clip_index", path)->c_str() : "0");
+    const auto own_clip = archive->get("clip_index", path);
+    const long long k = std::atoll(own_clip.ok() ? own_clip->c_str() : "0");
     if (k < 0 || k >= static_cast<long long>(clips.size())) return fail(corrupt(path + ": clip_index out of range"));
     which.push_back(static_cast<uint32_t>(k));
   } else {

@@ -67,17 +67,6 @@ Result<std::shared_ptr<const Scene>> build_scene(const SceneConfig& config) {
   scene->hand = config.hand;
   mjModel* mm = scene->model.get();
   const mjModel* m = mm;
-  if (!config.hand_collisions) {
-    for (int h = 0; h < 2; ++h) {
-      const std::string prefix = side_prefix(h == 0 ? Side::kRight : Side::kLeft);
-      for (int g = 0; g < m->ngeom; ++g) {
-        const char* body = mj_id2name(m, mjOBJ_BODY, m->geom_bodyid[g]);
-        if (body != nullptr && std::string(body).rfind(prefix, 0) == 0 && m->geom_contype[g] != 0) {
-          mm->geom_conaffinity[g] = 0;
-        }
-      }
-    }
-  }
   for (int k = 0; k < kPianoKeys; ++k) {
     const std::string id = std::to_string(k);
     auto j = find_id(m, mjOBJ_JOINT, "piano_key_joint_" + id, "joint");
@@ -115,6 +104,14 @@ Result<std::shared_ptr<const Scene>> build_scene(const SceneConfig& config) {
     auto fb = find_id(m, mjOBJ_BODY, l.forearm_body, "body");
     if (!fb.ok()) return fb.status();
     ix.forearm_body = *fb;
+  }
+  if (!config.hand_collisions) {
+    // The hands' bodies are those the layouts list (the ones gravity compensation uses).
+    std::vector<bool> hand_body(static_cast<size_t>(m->nbody), false);
+    for (const auto& hand : scene->hands)
+      for (int b : hand.bodies) hand_body[static_cast<size_t>(b)] = true;
+    for (int g = 0; g < m->ngeom; ++g)
+      if (hand_body[static_cast<size_t>(m->geom_bodyid[g])] && m->geom_contype[g] != 0) mm->geom_conaffinity[g] = 0;
   }
   scene->action_dim = static_cast<int>(scene->hands[0].actuators.size() + scene->hands[1].actuators.size()) + 1;
   return std::shared_ptr<const Scene>(std::move(scene));
