@@ -29,7 +29,7 @@ std::vector<FlagSpec> config_flags() {
   };
 }
 
-std::vector<FlagSpec> job_flags() {
+std::vector<FlagSpec> job_flags(const std::vector<FlagSpec>& extra) {
   std::vector<FlagSpec> flags = song_flags();
   for (auto& f : config_flags()) flags.push_back(f);
   for (const FlagSpec& f : std::vector<FlagSpec>{
@@ -42,6 +42,7 @@ std::vector<FlagSpec> job_flags() {
            {"help", false, "show this help"},
        })
     flags.push_back(f);
+  flags.insert(flags.end(), extra.begin(), extra.end());
   return flags;
 }
 

@@ -15,8 +15,8 @@ std::vector<FlagSpec> song_flags();
 // --config FILE ("key = value" lines), --set k=v[,k=v...], --reward ot|none, --hand NAME.
 std::vector<FlagSpec> config_flags();
 // Everything that defines a specialist job: song_flags, config_flags, and --out, --steps, --job,
-// --target-f1, --seed, --checkpoint-every, --help (learner and train take these alike).
-std::vector<FlagSpec> job_flags();
+// --target-f1, --seed, --checkpoint-every, --help (learner and train take these alike), then `extra`.
+std::vector<FlagSpec> job_flags(const std::vector<FlagSpec>& extra = {});
 
 Result<Song> song_from_args(const Args& args);
 // The effective config: file, then --set, then --reward/--hand; validated by each component later.

@@ -30,12 +30,10 @@ int fail(const Status& st) {
 }  // namespace
 
 int learner_command_main(int argc, char** argv) {
-  std::vector<FlagSpec> flags = job_flags();
-  for (const FlagSpec& f : std::vector<FlagSpec>{
-           {"publish-every", true, "updates between weight publications (default 50)"},
-           {"max-policy-lag", true, "drop transitions from weights older than this many versions (default 50)"},
-       })
-    flags.push_back(f);
+  const std::vector<FlagSpec> flags = job_flags({
+      {"publish-every", true, "updates between weight publications (default 50)"},
+      {"max-policy-lag", true, "drop transitions from weights older than this many versions (default 50)"},
+  });
   auto args = Args::parse(argc, argv, 2, flags, true);
   if (!args.ok()) return fail(args.status());
   if (args->has("help")) {

@@ -48,12 +48,10 @@ struct Progress {
 };
 
 int run(int argc, char** argv) {
-  std::vector<FlagSpec> flags = job_flags();
-  for (const FlagSpec& f : std::vector<FlagSpec>{
-           {"actors", true, "actor processes (default: cores - 1, at least 1)"},
-           {"eval-every", true, "actor 0 evaluates every Nth episode (default 4)"},
-       })
-    flags.push_back(f);
+  const std::vector<FlagSpec> flags = job_flags({
+      {"actors", true, "actor processes (default: cores - 1, at least 1)"},
+      {"eval-every", true, "actor 0 evaluates every Nth episode (default 4)"},
+  });
   auto args = Args::parse(argc, argv, 2, flags, true);
   if (!args.ok()) return fail(args.status());
   if (args->has("help")) {
