@@ -47,3 +47,6 @@ endif()
 install(FILES deploy/cyclonedds-loopback.xml deploy/cyclonedds-multihost.xml.in
               deploy/fastdds-loopback.xml deploy/fastdds-multihost.xml.in deploy/fastdds-discovery-server.xml.in
         DESTINATION share/pianola/deploy)
+# Cluster recipes (deploy/CLUSTER.md): Slurm batch scripts and systemd units.
+install(FILES deploy/CLUSTER.md DESTINATION share/pianola/deploy)
+install(DIRECTORY deploy/slurm deploy/systemd DESTINATION share/pianola/deploy USE_SOURCE_PERMISSIONS)

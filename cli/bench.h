@@ -3,9 +3,11 @@
 
 namespace pianola {
 
-int bench_transport_main(int argc, char** argv);       // bench_transport.cpp
-int bench_transport_peer_main(int argc, char** argv);  // bench_transport.cpp (hidden helper verb)
-int bench_env_main(int argc, char** argv);             // bench_env.cpp
-int bench_fleet_main(int argc, char** argv);           // bench_fleet.cpp
+int bench_transport_main(int argc, char** argv);          // bench_transport.cpp
+int bench_transport_peer_main(int argc, char** argv);     // bench_transport.cpp (hidden helper verb)
+int bench_env_main(int argc, char** argv);                // bench_env.cpp
+int bench_fleet_main(int argc, char** argv);              // bench_fleet.cpp
+int bench_scheduler_main(int argc, char** argv);          // bench_scheduler.cpp
+int bench_scheduler_workers_main(int argc, char** argv);  // bench_scheduler.cpp (hidden helper verb)
 
 }  // namespace pianola

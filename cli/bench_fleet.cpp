@@ -102,7 +102,7 @@ int bench_fleet_main(int argc, char** argv) {
   std::vector<LearnerTelemetry> learner;
   std::map<std::string, ActorTelemetry> actors;
   SubscribeOptions<LearnerTelemetry> lo;
-  lo.accept = [&](const LearnerTelemetry& t) -> Invalid { return t.job_id == job ? Invalid() : "other"; };
+  lo.want = [&](const LearnerTelemetry& t) { return t.job_id == job; };
   auto lsub = (*bus)->subscribe<LearnerTelemetry>(
       topics::kLearnerTelemetry,
       [&](const LearnerTelemetry& t) {
@@ -111,7 +111,7 @@ int bench_fleet_main(int argc, char** argv) {
       },
       lo);
   SubscribeOptions<ActorTelemetry> ao;
-  ao.accept = [&](const ActorTelemetry& t) -> Invalid { return t.job_id == job ? Invalid() : "other"; };
+  ao.want = [&](const ActorTelemetry& t) { return t.job_id == job; };
   auto asub = (*bus)->subscribe<ActorTelemetry>(
       topics::kActorTelemetry,
       [&](const ActorTelemetry& t) {

@@ -197,7 +197,7 @@ PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor re
     return ChildProcess::spawn(
         {exe, "bench", "transport-peer", "--role", role, "--topic", topic, "--seconds", std::to_string(seconds),
          "--dds", std::string(vendor_name(v)), "--domain", std::to_string(domain)},
-        {{}, true});
+        {{}, true, {}});
   };
   auto reader = peer("reader", reader_vendor);
   if (!reader.ok()) return r.error = reader.status().message(), r;
@@ -237,7 +237,7 @@ PathResult measure_ddsperf(uint32_t domain, double seconds, size_t payload) {
   const std::string cfg = cyclone_loopback_config(32);
   [[maybe_unused]] auto n = ::write(fd, cfg.data(), cfg.size());
   ::close(fd);
-  const ChildProcess::Options opt{{{"CYCLONEDDS_URI", std::string("file://") + cfg_path}}, true};
+  const ChildProcess::Options opt{{{"CYCLONEDDS_URI", std::string("file://") + cfg_path}}, true, {}};
   const std::string dur = std::to_string(static_cast<int>(seconds + 2));
   const std::string ddsperf = "/usr/bin/ddsperf";
   auto sub = ChildProcess::spawn({ddsperf, "-i", std::to_string(domain), "-D", dur, "sub"}, opt);

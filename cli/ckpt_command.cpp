@@ -355,6 +355,9 @@ int serve(const Args& args) {
   auto scan = positive_seconds(args, "scan", 2.0);
   if (!scan.ok()) return usage_error(scan.status().message());
   std::error_code ec;
+  // A store may start before the first checkpoint is written (`pianola up`, `train`): a missing
+  // directory is created; a path that exists but is not a directory is an error.
+  if (!fs::exists(dir, ec)) fs::create_directories(dir, ec);
   if (!fs::is_directory(dir, ec))
     return fail(not_found("serve: " + dir.string() + " is not a directory" + (ec ? " (" + ec.message() + ")" : "")));
 

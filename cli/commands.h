@@ -18,5 +18,8 @@ Command submit_command();     // submit_command.cpp: pianola submit
 Command status_command();     // status_command.cpp: pianola status
 Command cancel_command();     // status_command.cpp: pianola cancel
 Command retry_command();      // status_command.cpp: pianola retry
+Command up_command();         // up_command.cpp: pianola up
+Command agent_command();      // agent_command.cpp: pianola agent
+Command monitor_command();    // monitor_command.cpp: pianola monitor
 
 }  // namespace pianola

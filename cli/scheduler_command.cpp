@@ -12,15 +12,17 @@ namespace pianola {
 namespace {
 
 constexpr const char* kUsage =
-    "usage: pianola scheduler --db PATH [--lease S] [--expire-every S]\n"
+    "usage: pianola scheduler --db PATH [--lease S] [--expire-every S] [--batch N]\n"
     "\n"
     "Serves song queues, job status and leases from the SQLite database PATH (created if absent)\n"
-    "until SIGINT/SIGTERM. Every accepted submission is committed before it is answered.\n";
+    "until SIGINT/SIGTERM. Every accepted submission is committed before it is answered, every lease\n"
+    "before it is granted; requests that arrive together share one commit (--batch).\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"db", true, "SQLite database file (required)"},
     {"lease", true, "lease timeout in seconds (default 30)"},
     {"expire-every", true, "seconds between expiry sweeps (default 1)"},
+    {"batch", true, "most requests committed in one transaction (default 256; 1: each alone)"},
     {"help", false, "show this help"},
 };
 
@@ -42,6 +44,9 @@ int run(int argc, char** argv) {
   if (o.db_path.empty()) return fail(invalid_argument("--db PATH is required"));
   auto lease = args->get_double("lease", o.lease_s);
   auto every = args->get_double("expire-every", o.expire_every_s);
+  auto batch = args->get_int("batch", o.max_batch, 1, 1 << 20);
+  if (!batch.ok()) return fail(batch.status());
+  o.max_batch = static_cast<uint32_t>(*batch);
   if (!lease.ok()) return fail(lease.status());
   if (!every.ok()) return fail(every.status());
   if (!(*lease > 0 && *lease < 1e6)) return fail(invalid_argument("--lease must be a number of seconds > 0"));

@@ -1,18 +1,13 @@
 // `pianola status [QUEUE]`, `pianola cancel ID`, `pianola retry ID`: ControlRequests to the
 // scheduler, each answered by the ControlReply with the same request id.
-#include <chrono>
-#include <condition_variable>
 #include <cstdio>
-#include <mutex>
-#include <optional>
-#include <random>
 
 #include "cli/commands.h"
 #include "cli/job_args.h"
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/json.h"
-#include "common/topics.h"
+#include "scheduler/client.h"
 
 namespace pianola {
 namespace {
@@ -28,68 +23,14 @@ int fail(const std::string& verb, const Status& st) {
   return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
 }
 
-// Sends one ControlRequest and waits for its reply, re-sending every 2 s (status, cancel and retry
-// are all safe to repeat).
+// Sends one ControlRequest and waits for its reply (status, cancel and retry are all safe to repeat).
 Result<ControlReply> ask(const Args& args, const std::string& verb, const std::string& target, double timeout_s) {
   BusOptions bo = args.bus_options();
   bo.participant_name = "pianola-" + verb;
   auto bus = Bus::open(bo);
   if (!bus.ok()) return bus.status();
-  std::random_device rd;
-  char id[48];
-  std::snprintf(id, sizeof id, "%s-%08x%08x", verb.c_str(), rd(), rd());
-  ControlRequest req{id, process_id(verb), verb, target};
-  std::mutex mu;
-  std::condition_variable cv;
-  std::optional<ControlReply> reply;
-  SubscribeOptions<ControlReply> so;
-  so.accept = [&](const ControlReply& r) -> Invalid {
-    return r.request_id == req.request_id ? Invalid() : Invalid("another request");
-  };
-  auto sub = (*bus)->subscribe<ControlReply>(
-      topics::kControlReplies,
-      [&](const ControlReply& r) {
-        std::lock_guard lock(mu);
-        if (!reply) reply = r;
-        cv.notify_all();
-      },
-      so);
-  if (!sub.ok()) return sub.status();
-  auto pub = (*bus)->publisher<ControlRequest>(topics::kControlRequests);
-  if (!pub.ok()) return pub.status();
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000));
-  if (!pub->wait_for_readers(
-          1, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())))
-    return timeout_error("no scheduler on domain " + std::to_string(bo.domain) + " (is `pianola scheduler` running?)");
-  std::unique_lock lock(mu);
-  while (!reply && std::chrono::steady_clock::now() < deadline) {
-    lock.unlock();
-    const Status st = pub->write(req);
-    lock.lock();
-    if (!st.ok()) std::fprintf(stderr, "pianola %s: sending: %s (retrying)\n", verb.c_str(), st.message().c_str());
-    cv.wait_until(lock, std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(2)),
-                  [&] { return reply.has_value(); });
-  }
-  if (!reply) return timeout_error("no reply from the scheduler within " + std::to_string(timeout_s) + " s");
-  return *reply;
-}
-
-// The value of the top-level string field "text" of the status body (a human table).
-std::string text_field(const std::string& body) {
-  const std::string key = "\"text\":\"";
-  size_t p = body.rfind(key);
-  if (p == std::string::npos) return body;
-  std::string out;
-  for (p += key.size(); p < body.size() && body[p] != '"'; ++p) {
-    if (body[p] == '\\' && p + 1 < body.size()) {
-      const char c = body[++p];
-      out += c == 'n' ? '\n' : c == 't' ? '\t' : c;
-    } else {
-      out += body[p];
-    }
-  }
-  return out;
+  return scheduler::control_request(
+      **bus, ControlRequest{scheduler::random_request_id(verb), process_id(verb), verb, target}, timeout_s);
 }
 
 int run_verb(const std::string& verb, int argc, char** argv) {
@@ -119,7 +60,7 @@ int run_verb(const std::string& verb, int argc, char** argv) {
   if (args->has("json"))
     std::printf("%s\n", reply->body_json.c_str());
   else if (status)
-    std::printf("%s", text_field(reply->body_json).c_str());
+    std::printf("%s", scheduler::status_text(reply->body_json).c_str());
   else
     std::printf("%s %s: done\n", verb.c_str(), pos[0].c_str());
   return 0;

@@ -2,16 +2,12 @@
 //
 // Songs are parsed here (a DIR means every *.mid in it, sorted); those that do not parse are listed
 // as rejected and not sent. The rest go in one QueueSubmission, re-sent every 2 s until the
-// SubmissionReply with its request id arrives (safe: the scheduler is idempotent on request ids).
+// SubmissionReply with its request id arrives (scheduler::submit_queue; safe: the scheduler is
+// idempotent on request ids).
 #include <algorithm>
-#include <chrono>
-#include <condition_variable>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <mutex>
-#include <optional>
-#include <random>
 #include <set>
 
 #include "actors/music/builtin.h"
@@ -21,7 +17,7 @@
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/json.h"
-#include "common/topics.h"
+#include "scheduler/client.h"
 
 namespace pianola {
 namespace {
@@ -51,13 +47,6 @@ const std::vector<FlagSpec> kFlags = {
 int fail(const Status& st) {
   std::fprintf(stderr, "pianola submit: %s\n", st.message().c_str());
   return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
-
-std::string random_id() {
-  std::random_device rd;
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "sub-%08x%08x", rd(), rd());
-  return buf;
 }
 
 int run(int argc, char** argv) {
@@ -94,7 +83,7 @@ int run(int argc, char** argv) {
     return fail(invalid_argument("give MIDI files, a directory or --builtin NAME"));
 
   QueueSubmission sub;
-  sub.request_id = args->get_or("request-id", random_id());
+  sub.request_id = args->get_or("request-id", scheduler::random_request_id("sub"));
   sub.client = process_id("submit");
   sub.kind = JobKind::kSpecialist;
   sub.priority = static_cast<int32_t>(*priority);
@@ -142,46 +131,11 @@ int run(int argc, char** argv) {
   bo.participant_name = "pianola-submit";
   auto bus = Bus::open(bo);
   if (!bus.ok()) return fail(bus.status());
-  std::mutex mu;
-  std::condition_variable cv;
-  std::optional<SubmissionReply> reply;
-  SubscribeOptions<SubmissionReply> so;
-  so.accept = [&](const SubmissionReply& r) -> Invalid {
-    return r.request_id == sub.request_id ? Invalid() : Invalid("another request");
-  };
-  auto subscription = (*bus)->subscribe<SubmissionReply>(
-      topics::kSubmissionReplies,
-      [&](const SubmissionReply& r) {
-        std::lock_guard lock(mu);
-        if (!reply) reply = r;
-        cv.notify_all();
-      },
-      so);
-  if (!subscription.ok()) return fail(subscription.status());
-  auto pub = (*bus)->publisher<QueueSubmission>(topics::kSubmissions);
-  if (!pub.ok()) return fail(pub.status());
-  const auto deadline =
-      std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<long long>(*timeout * 1000));
-  if (!pub->wait_for_readers(
-          1, std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now())))
-    return fail(timeout_error("no scheduler on domain " + std::to_string(bo.domain) + " within " +
-                              std::to_string(*timeout) + " s (is `pianola scheduler` running?)"));
-  {
-    std::unique_lock lock(mu);
-    while (!reply && std::chrono::steady_clock::now() < deadline) {
-      lock.unlock();
-      const Status st = pub->write(sub);
-      lock.lock();
-      if (!st.ok()) std::fprintf(stderr, "pianola submit: sending: %s (retrying)\n", st.message().c_str());
-      cv.wait_until(lock, std::min(deadline, std::chrono::steady_clock::now() + std::chrono::seconds(2)),
-                    [&] { return reply.has_value(); });
-    }
-  }
-  std::lock_guard lock(mu);
-  if (!reply)
-    return fail(timeout_error("no reply to submission " + sub.request_id + " within " + std::to_string(*timeout) +
-                              " s; resend with --request-id " + sub.request_id));
-  SubmissionReply r = *reply;
+  auto reply = scheduler::submit_queue(**bus, sub, *timeout);
+  if (!reply.ok())
+    return fail(
+        Status(reply.status().code(), reply.status().message() + " (resend with --request-id " + sub.request_id + ")"));
+  SubmissionReply r = std::move(reply).value();
   r.rejected.insert(r.rejected.begin(), rejected.begin(), rejected.end());
   if (args->has("json")) {
     std::printf("%s\n", to_json(r).c_str());

@@ -43,17 +43,6 @@ int fail(const Status& st) {
   return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
 }
 
-// What a monitoring reader asks for: never back-pressure a keep-all stream.
-QosSpec monitor_qos(const TopicSpec& spec) {
-  QosSpec q = qos_spec(spec.profile);
-  if (q.keep_all && !q.transient_local) {
-    q.reliable = false;
-    q.keep_all = false;
-    q.depth = 256;
-  }
-  return q;
-}
-
 Result<std::unique_ptr<Bus>> open_tool_bus(const Args& args) {
   BusOptions bo = args.bus_options();
   bo.participant_name = "pianola-topic";
@@ -65,7 +54,7 @@ Result<Subscription> subscribe_any(Bus& bus, const TopicSpec& spec,
                                    std::function<void(TypeId, const void*)> on_sample) {
   return dispatch_type(spec.type, [&]<class T>() {
     SubscribeOptions<T> so;
-    so.qos = monitor_qos(spec);
+    so.qos = monitoring_qos(spec.profile);
     return bus.subscribe<T>(
         spec.name, [on_sample](const T& sample) { on_sample(TypeTraits<T>::kId, &sample); }, so);
   });

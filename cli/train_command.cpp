@@ -92,12 +92,8 @@ int run(int argc, char** argv) {
   auto bus = Bus::open(mon);
   if (!bus.ok()) return fail(bus.status());
   Progress progress;
-  auto same_job = [&job](const std::string& j) -> Invalid {
-    if (j == job) return std::nullopt;
-    return "another job";
-  };
   SubscribeOptions<LearnerTelemetry> lo;
-  lo.accept = [&](const LearnerTelemetry& t) { return same_job(t.job_id); };
+  lo.want = [&](const LearnerTelemetry& t) { return t.job_id == job; };
   auto lsub = (*bus)->subscribe<LearnerTelemetry>(
       topics::kLearnerTelemetry,
       [&](const LearnerTelemetry& t) {
@@ -107,7 +103,7 @@ int run(int argc, char** argv) {
       },
       lo);
   SubscribeOptions<ActorTelemetry> ao;
-  ao.accept = [&](const ActorTelemetry& t) { return same_job(t.job_id); };
+  ao.want = [&](const ActorTelemetry& t) { return t.job_id == job; };
   auto asub = (*bus)->subscribe<ActorTelemetry>(
       topics::kActorTelemetry,
       [&](const ActorTelemetry& t) {
@@ -116,7 +112,7 @@ int run(int argc, char** argv) {
       },
       ao);
   SubscribeOptions<EpisodeStats> eo;
-  eo.accept = [&](const EpisodeStats& e) { return same_job(e.job_id); };
+  eo.want = [&](const EpisodeStats& e) { return e.job_id == job; };
   auto esub = (*bus)->subscribe<EpisodeStats>(
       topics::kEpisodes,
       [&](const EpisodeStats& e) {

@@ -56,6 +56,7 @@ struct SubscriptionStats {
   std::atomic<uint64_t> delivered{0};
   std::atomic<uint64_t> invalid{0};   // failed validate()
   std::atomic<uint64_t> rejected{0};  // failed the subscriber's accept predicate
+  std::atomic<uint64_t> skipped{0};   // not wanted: addressed to another job, worker or request
 };
 
 class Subscription {
@@ -77,7 +78,11 @@ class Subscription {
 
 template <class T>
 struct SubscribeOptions {
-  // Application-level check after validate(): e.g. "unknown job". Returns a reason to reject.
+  // Which samples are for this subscriber at all (another job's, worker's or request's are not):
+  // false skips the sample quietly (counted in `skipped`, not logged, not an error). Checked after
+  // validate() and before accept.
+  std::function<bool(const T&)> want;
+  // Application-level check after validate(): e.g. "stale policy". Returns a reason to reject.
   std::function<Invalid(const T&)> accept;
   // Overrides the topic's registered profile (tests and benchmarks only).
   std::optional<QosSpec> qos;
@@ -113,12 +118,16 @@ class Bus {
     auto stats = std::make_shared<SubscriptionStats>();
     auto limiter = std::make_shared<LogRateLimiter>();
     std::string topic_name(topic);
-    detail::RawSampleFn raw_fn = [stats, on_sample = std::move(on_sample),
+    detail::RawSampleFn raw_fn = [stats, on_sample = std::move(on_sample), want = std::move(options.want),
                                   accept = std::move(options.accept)](const void* p) -> Invalid {
       const T& sample = *static_cast<const T*>(p);
       if (auto why = validate(sample)) {
         stats->invalid.fetch_add(1, std::memory_order_relaxed);
         return why;
+      }
+      if (want && !want(sample)) {
+        stats->skipped.fetch_add(1, std::memory_order_relaxed);
+        return std::nullopt;
       }
       if (accept) {
         if (auto why = accept(sample)) {
@@ -131,11 +140,9 @@ class Bus {
       return std::nullopt;
     };
     detail::RejectFn reject_fn = [limiter, topic_name](const std::string& why, const std::string& writer) {
-      limiter->log(LogLevel::kWarn, "bus",
-                   "dropped a sample on " + topic_name + " from writer " + writer + ": " + why);
+      limiter->log(LogLevel::kWarn, "bus", "dropped a sample on " + topic_name + " from writer " + writer + ": " + why);
     };
-    auto raw = backend_->create_reader(TypeTraits<T>::kId, topic_name, *spec, std::move(raw_fn),
-                                       std::move(reject_fn));
+    auto raw = backend_->create_reader(TypeTraits<T>::kId, topic_name, *spec, std::move(raw_fn), std::move(reject_fn));
     if (!raw.ok()) return raw.status();
     return Subscription(std::move(raw).value(), std::move(stats));
   }

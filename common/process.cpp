@@ -39,6 +39,10 @@ Result<ChildProcess> ChildProcess::spawn(const std::vector<std::string>& argv, c
     if (::pipe2(pipe_fds, O_CLOEXEC) != 0) return internal_error(std::string("pipe: ") + std::strerror(errno));
     posix_spawn_file_actions_adddup2(&fa, pipe_fds[1], STDOUT_FILENO);
   }
+  if (!options.log_path.empty()) {
+    posix_spawn_file_actions_addopen(&fa, STDERR_FILENO, options.log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (!options.capture_stdout) posix_spawn_file_actions_adddup2(&fa, STDERR_FILENO, STDOUT_FILENO);
+  }
   posix_spawnattr_t attr;
   posix_spawnattr_init(&attr);
   posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);

@@ -17,7 +17,8 @@ class ChildProcess {
  public:
   struct Options {
     std::vector<std::pair<std::string, std::string>> env;  // added to (or replacing in) the environment
-    bool capture_stdout = false;                           // else inherits
+    bool capture_stdout = false;                           // else inherits (or goes to log_path)
+    std::string log_path;  // non-empty: stderr (and stdout unless captured) are appended to this file
   };
 
   // Starts argv[0] (a path) with argv. The child gets its own process group.

@@ -86,4 +86,14 @@ std::optional<QosProfile> profile_from_name(std::string_view name) {
   return std::nullopt;
 }
 
+QosSpec monitoring_qos(QosProfile profile) {
+  QosSpec q = qos_spec(profile);
+  if (q.keep_all && !q.transient_local) {
+    q.reliable = false;
+    q.keep_all = false;
+    q.depth = 256;
+  }
+  return q;
+}
+
 }  // namespace pianola

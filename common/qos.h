@@ -32,6 +32,9 @@ struct QosSpec {
 };
 
 QosSpec qos_spec(QosProfile profile);
+// What a monitoring reader (`pianola topic echo|hz`, `pianola monitor`) asks for: the profile, but
+// best effort where the profile is keep-all, so a slow monitor never back-pressures the writers.
+QosSpec monitoring_qos(QosProfile profile);
 // Why `spec` is inconsistent (e.g. max_samples < max_instances * max_samples_per_instance), if it is.
 // Both vendors would refuse such QoS; the bus checks it first so the error names the fields.
 std::optional<std::string> qos_problem(const QosSpec& spec);

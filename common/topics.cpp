@@ -25,7 +25,9 @@ constexpr std::array kTopics = {
     TopicSpec{topics::kLeaseGrants, TypeId::kLeaseGrant, P::kControl,
               "scheduler -> workers: granted work"},
     TopicSpec{topics::kHeartbeats, TypeId::kHeartbeat, P::kTelemetry,
-              "workers -> scheduler: liveness and held leases"},
+              "workers -> scheduler: liveness, held leases and their progress"},
+    TopicSpec{topics::kLeaseRevocations, TypeId::kLeaseRevocation, P::kControl,
+              "scheduler -> workers: a lease named in a heartbeat is no longer held; stop that job"},
     TopicSpec{topics::kJobResults, TypeId::kJobResult, P::kControl,
               "workers -> scheduler: finished or failed jobs"},
     TopicSpec{topics::kSubmissions, TypeId::kQueueSubmission, P::kControl,
@@ -40,6 +42,8 @@ constexpr std::array kTopics = {
               "learner -> monitor: losses, rates, replay size"},
     TopicSpec{topics::kActorTelemetry, TypeId::kActorTelemetry, P::kTelemetry,
               "actor -> monitor: steps/s, inference time, policy version"},
+    TopicSpec{topics::kSchedulerTelemetry, TypeId::kSchedulerTelemetry, P::kTelemetry,
+              "scheduler -> monitor: jobs by state, fleet size, grants, recent failures"},
 };
 }  // namespace
 

@@ -30,6 +30,7 @@ inline constexpr std::string_view kJobs = "pianola/jobs";
 inline constexpr std::string_view kLeaseRequests = "pianola/lease/requests";
 inline constexpr std::string_view kLeaseGrants = "pianola/lease/grants";
 inline constexpr std::string_view kHeartbeats = "pianola/heartbeats";
+inline constexpr std::string_view kLeaseRevocations = "pianola/lease/revocations";
 inline constexpr std::string_view kJobResults = "pianola/job/results";
 inline constexpr std::string_view kSubmissions = "pianola/queue/submissions";
 inline constexpr std::string_view kSubmissionReplies = "pianola/queue/replies";
@@ -37,6 +38,7 @@ inline constexpr std::string_view kControlRequests = "pianola/control/requests";
 inline constexpr std::string_view kControlReplies = "pianola/control/replies";
 inline constexpr std::string_view kLearnerTelemetry = "pianola/telemetry/learner";
 inline constexpr std::string_view kActorTelemetry = "pianola/telemetry/actor";
+inline constexpr std::string_view kSchedulerTelemetry = "pianola/telemetry/scheduler";
 }  // namespace topics
 
 // All topics, in a stable order.

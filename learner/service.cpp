@@ -165,8 +165,8 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
 
   // Transitions: only this job's clip, not too stale. Counted when refused, never trained on.
   SubscribeOptions<Transition> t_opts;
+  t_opts.want = [&](const Transition& t) { return t.job_id == o.job_id; };
   t_opts.accept = [&](const Transition& t) -> Invalid {
-    if (t.job_id != o.job_id) return "transition of another job";
     if (t.clip_index != clip.index)
       return "transition of clip " + std::to_string(t.clip_index) + ", not " + std::to_string(clip.index);
     if (t.policy_version + o.max_policy_lag < current_version.load()) {
@@ -196,10 +196,7 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
 
   std::mutex ep_mu;
   SubscribeOptions<EpisodeStats> e_opts;
-  e_opts.accept = [&](const EpisodeStats& e) -> Invalid {
-    if (e.job_id != o.job_id) return "another job";
-    return std::nullopt;
-  };
+  e_opts.want = [&](const EpisodeStats& e) { return e.job_id == o.job_id; };
   auto e_sub = bus.subscribe<EpisodeStats>(
       topics::kEpisodes,
       [&](const EpisodeStats& e) {
@@ -264,7 +261,7 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
   uint64_t since_publish = 0, tel_updates = 0;
   bool training_started = false;
   Status failure;
-  while (!shutdown.requested()) {
+  while (!shutdown.requested() && !(o.stop && o.stop())) {
     const uint64_t env_steps = env_steps_base + static_cast<uint64_t>(replay.total_added());
     bool done = env_steps >= o.step_budget;
     {
@@ -318,6 +315,16 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
       t.dropped_samples = dropped.load() + t_sub->stats().invalid.load() + t_sub->stats().rejected.load();
       t.unix_s = unix_now();
       (void)tel_pub->write(t);
+      if (o.on_progress) {
+        LearnerProgress p;
+        p.env_steps = env_steps;
+        {
+          std::lock_guard lock(ep_mu);
+          p.best_eval_f1 = static_cast<float>(std::max(0.0, report.best_eval_f1));
+        }
+        p.checkpoint_version = report.checkpoint_version;
+        o.on_progress(p);
+      }
       blocked0 = blocked;
       win = Window{};
       tel_updates = 0;

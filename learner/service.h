@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
 
@@ -29,6 +30,17 @@ struct LearnerOptions {
   uint32_t max_policy_lag = 50;               // transitions from weights older than this many versions are dropped
   int keep_checkpoints = 3;                   // files kept per job on disk
   std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys (effective config)
+  // Optional, called from the training thread: `stop` before every update (true: checkpoint and
+  // return, as on shutdown); `on_progress` about once a second.
+  std::function<bool()> stop;
+  std::function<void(const struct LearnerProgress&)> on_progress;
+};
+
+// What a learner has done so far (LearnerOptions::on_progress).
+struct LearnerProgress {
+  uint64_t env_steps = 0;           // cumulative over resumes
+  float best_eval_f1 = 0;           // best evaluation F1 seen by this run (0 before the first)
+  uint64_t checkpoint_version = 0;  // newest checkpoint written or resumed (0: none)
 };
 
 struct LearnerReport {
@@ -36,13 +48,13 @@ struct LearnerReport {
   uint64_t dropped = 0;  // transitions refused: other clip, stale policy, invalid
   bool resumed = false;
   double best_eval_f1 = -1, last_eval_f1 = -1, last_return = 0;
-  double idle_fraction = 0;          // share of the time since the warm-up ended spent waiting for data
+  double idle_fraction = 0;  // share of the time since the warm-up ended spent waiting for data
   std::string checkpoint_path;
   bool reached_target = false;
 };
 
-// Runs until the step budget or target F1 is reached, or shutdown (then it writes a checkpoint
-// before returning).
+// Runs until the step budget or target F1 is reached, or shutdown or options.stop() (then it writes
+// a checkpoint before returning; the report tells which by reached_target / env_steps).
 Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown);
 
 // The newest checkpoint file in <dir>/<job_id>/ that decodes and verifies, or not_found. Corrupt

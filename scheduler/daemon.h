@@ -3,17 +3,40 @@
 //
 // DDS callbacks only copy each request into an in-memory queue; one worker thread owns the Store and
 // handles the requests in arrival order (so the Store is used from one thread only), and runs
-// Store::expire every expire_every_s on a timed wait of the same condition variable. Replies are
-// written after the Store call returned, i.e. after its transaction committed: a client that got a
-// SubmissionReply knows its queue is durable.
+// Store::expire every expire_every_s on a timed wait of the same condition variable. A submission
+// joins that queue once a second thread has cut its songs into clips (Store::prepare, no database),
+// so that a big submission does not hold up the leases meanwhile. Group commit:
+// the worker takes everything queued (up to max_batch requests) and handles it as one Store::batch,
+// one transaction and one fsync for all; replies, grants and revocations are held back until that
+// transaction committed: a client that got a SubmissionReply knows its queue is durable, a worker
+// that got a grant knows the lease is. Under load a batch is what arrived during the previous
+// commit, so the fsync cost is shared by more requests as the rate grows.
 //
-//   kSubmissions     QueueSubmission -> Store::submit -> kSubmissionReplies (same request_id; a
-//                    repeated request_id gets the original queue id and creates nothing)
+//   kSubmissions     QueueSubmission -> Store::prepare (second thread), Store::submit_part (in
+//                    parts of submit_part_jobs jobs, one per batch) -> kSubmissionReplies after the
+//                    last part (same request_id; a repeated request_id gets the original queue id and
+//                    creates nothing)
 //   kControlRequests ControlRequest verb "status" (target: a queue id or empty), "cancel", "retry"
 //                    (target: a queue or job id) -> kControlReplies; unknown verbs get ok = false
-//   kLeaseRequests   LeaseRequest -> up to `slots` Store::grant calls -> one LeaseGrant per job
-//   kHeartbeats      Heartbeat -> Store::renew for each lease id
+//   kLeaseRequests   LeaseRequest from a learner (or collector, evaluator) -> up to `slots`
+//                    Store::grant calls -> one LeaseGrant per job, with the song, clip, seed, the job's
+//                    targets in `config` and the checkpoint version to resume from.
+//                    LeaseRequest from an actor -> a LeaseGrant (role actor) naming the running
+//                    specialist job with the fewest actors; nothing while no job runs (actors ask again)
+//   kHeartbeats      Heartbeat -> Store::renew + Store::progress per learner lease; actor slots renewed
+//                    in memory. A lease that is not held is answered on kLeaseRevocations.
 //   kJobResults      JobResult -> Store::progress and Store::finish
+//
+// Actors. A specialist job is one learner plus the actors the scheduler points at it. Actor
+// assignments live in memory (actors are stateless): each sweep drops actors silent for a lease
+// period, moves the actors of jobs that stopped running, and evens the rest out over the running jobs
+// (counts differ by at most one) by sending the moved actor a new grant. After a restart the
+// assignments are rebuilt from the actors' heartbeats.
+//
+// Restarts. On start a submission left half stored (staged) is discarded: it was never answered, so
+// its client sends it again. Every lease still held in the database is extended to now + lease_s
+// (Store::extend_leases), so learners that kept running while the scheduler was down keep their jobs
+// when they heartbeat again: no job is re-granted (and so run twice) because of a scheduler outage.
 //
 // Bad input (a failed validation, an unknown lease or job) is answered with an error reply where the
 // request has a reply topic, and otherwise logged (rate-limited) and counted; it never stops the
@@ -22,6 +45,8 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include "common/bus.h"
 #include "common/shutdown.h"
@@ -36,6 +61,26 @@ struct SchedulerOptions {
   double expire_every_s = 1;               // seconds between expiry sweeps
   std::string scheduler_id = "scheduler";  // for logs and ControlRequest clients
   StoreOptions store;                      // how the database is opened
+  uint32_t max_actors_per_job = 0;         // 0: no cap (actors are spread evenly over running jobs)
+  // Most requests handled in one transaction (group commit). 1: every Store call commits alone (one
+  // fsync each). Larger batches share an fsync among more requests but hold their replies longer.
+  uint32_t max_batch = 256;
+  // Jobs of a submission stored per batch (Store::submit_part): a big queue is stored in parts
+  // between which leases are granted; it becomes visible, atomically, with its last part.
+  uint32_t submit_part_jobs = 256;
+};
+
+// Keys of LeaseGrant::config ("key = value" lines) for a learner.
+inline constexpr std::string_view kJobTargetF1Key = "job.target_f1";      // 0: budget only
+inline constexpr std::string_view kJobStepBudgetKey = "job.step_budget";  // env steps
+
+// A worker the scheduler heard from recently (heartbeats), for `pianola status`.
+struct FleetMember {
+  std::string worker_id;
+  WorkerRole role = WorkerRole::kLearner;
+  std::string host;
+  double last_seen_unix_s = 0;
+  std::vector<std::string> job_ids;  // jobs it works on
 };
 
 // Opens the store, creates the DDS entities and serves until `shutdown` is requested. Returns OK
@@ -43,8 +88,12 @@ struct SchedulerOptions {
 Status run_scheduler(Bus& bus, const SchedulerOptions& options, ShutdownSignal& shutdown);
 
 // The status body the daemon sends for verb "status" (exposed for tests and tools): JSON with
-// "queues" (id, request_id, client, priority, counts by state), "jobs" and "text" (a human table).
-Result<std::string> status_json(Store& store, const std::string& queue_id);
+// "queues" (id, request_id, client, priority, counts by state), "jobs" (with the actors feeding
+// each), "fleet" (workers heard from) and "text" (a human table).
+Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet = {});
+
+// The LeaseGrant::config lines of a job (its target F1 and step budget).
+std::string job_config(const JobRecord& job);
 
 // A 64-bit seed derived from a job id (FNV-1a), stable across runs and processes.
 uint64_t job_seed(const std::string& job_id);

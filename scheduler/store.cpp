@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <functional>
+#include <limits>
 #include <set>
 #include <sqlite3.h>
 #include <string_view>
@@ -100,8 +102,15 @@ CREATE TABLE job_errors (
 );
 CREATE INDEX job_errors_by_job ON job_errors(job_id, seq);
 )sql"},
+    // 2: queues stored in parts (Store::submit_part) stay invisible while staged = 1.
+    {2, R"sql(
+ALTER TABLE queues ADD COLUMN staged INTEGER NOT NULL DEFAULT 0;
+)sql"},
 };
 static_assert(std::size(kMigrations) == kSchemaVersion, "one migration per schema version");
+
+// The jobs every call but submit_part sees: those of queues not being stored in parts.
+constexpr const char* kVisibleJob = "queue_id IN (SELECT queue_id FROM queues WHERE staged = 0)";
 
 constexpr const char* kJobColumns =
     "job_id, queue_id, kind, priority, song_id, clip_index, clip_start_step, clip_num_steps, state, "
@@ -340,29 +349,56 @@ struct Conn {
     return p;
   }
 
-  // BEGIN IMMEDIATE ... COMMIT; rolls back unless commit() succeeded.
+  // True while Store::batch runs: every Transaction is then a savepoint inside the batch's
+  // transaction, and nothing is committed until the batch commits.
+  bool in_batch = false;
+
+  // kInternal when a batch's transaction is gone: SQLite rolls a whole transaction back on some
+  // errors (a full disk, I/O errors, out of memory). Without this check the calls after such an
+  // error would commit one by one in autocommit mode, and the batch, which reports the loss, would
+  // be replayed on top of them.
+  Status check_batch(std::string_view op) const {
+    if (!in_batch || sqlite3_get_autocommit(db.get()) == 0) return {};
+    return {ErrorCode::kInternal, "scheduler store " + path + ": " + std::string(op) +
+                                      ": the batch's transaction was rolled back by an earlier error; nothing of "
+                                      "the batch is committed"};
+  }
+
+  // BEGIN IMMEDIATE (or a deferred BEGIN for reads) ... COMMIT; rolls back unless commit()
+  // succeeded. Inside a batch it is SAVEPOINT ... RELEASE instead: a call that fails undoes its own
+  // changes only, and its successful changes commit with the batch.
   class Transaction {
    public:
-    explicit Transaction(Conn& impl) : impl_(impl) {}
+    enum class Mode { kWrite, kRead };
+    explicit Transaction(Conn& impl, Mode mode = Mode::kWrite) : impl_(impl), mode_(mode) {}
     ~Transaction() {
-      if (open_) sqlite3_exec(impl_.db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
+      if (!open_) return;
+      if (savepoint_)
+        sqlite3_exec(impl_.db.get(), "ROLLBACK TO call; RELEASE call", nullptr, nullptr, nullptr);
+      else
+        sqlite3_exec(impl_.db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
     }
     Transaction(const Transaction&) = delete;
     Transaction& operator=(const Transaction&) = delete;
     Status begin(std::string_view op) {
-      PIANOLA_RETURN_IF_ERROR(impl_.exec("BEGIN IMMEDIATE", std::string(op) + " (begin)"));
+      PIANOLA_RETURN_IF_ERROR(impl_.check_batch(op));
+      savepoint_ = impl_.in_batch;
+      const char* sql = savepoint_ ? "SAVEPOINT call" : mode_ == Mode::kWrite ? "BEGIN IMMEDIATE" : "BEGIN";
+      PIANOLA_RETURN_IF_ERROR(impl_.exec(sql, std::string(op) + " (begin)"));
       open_ = true;
       return {};
     }
     Status commit(std::string_view op) {
-      PIANOLA_RETURN_IF_ERROR(impl_.exec("COMMIT", std::string(op) + " (commit)"));
+      PIANOLA_RETURN_IF_ERROR(impl_.exec(savepoint_ ? "RELEASE call" : "COMMIT", std::string(op) + " (commit)"));
       open_ = false;
       return {};
     }
 
    private:
     Conn& impl_;
+    const Mode mode_;
     bool open_ = false;
+    bool savepoint_ = false;
   };
 
   static JobRecord read_job(const Query& q, int c0 = 0) {
@@ -449,7 +485,7 @@ struct Conn {
 
   // The state of one job, nullopt if there is no such job.
   Result<std::optional<std::string>> job_state(const std::string& job_id, std::string_view op) {
-    static const std::string kSql = "SELECT state FROM jobs WHERE job_id = ?1";
+    static const std::string kSql = std::string("SELECT state FROM jobs WHERE job_id = ?1 AND ") + kVisibleJob;
     auto s = prepare(kSql, op);
     if (!s.ok()) return s.status();
     Query q(*this, *s, op);
@@ -461,7 +497,7 @@ struct Conn {
   }
 
   Result<bool> queue_exists(const std::string& queue_id, std::string_view op) {
-    static const std::string kSql = "SELECT 1 FROM queues WHERE queue_id = ?1";
+    static const std::string kSql = "SELECT 1 FROM queues WHERE queue_id = ?1 AND staged = 0";
     auto s = prepare(kSql, op);
     if (!s.ok()) return s.status();
     Query q(*this, *s, op);
@@ -551,121 +587,177 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path, const StoreO
   return store;
 }
 
+// ---- batches -----------------------------------------------------------------------------------
+
+Status Store::batch(const std::function<Status()>& body) {
+  Impl& impl = *impl_;
+  if (impl.in_batch) return invalid_argument("scheduler store " + path_ + ": batch: batches do not nest");
+  PIANOLA_RETURN_IF_ERROR(impl.exec("BEGIN IMMEDIATE", "batch (begin)"));
+  impl.in_batch = true;
+  Status st = body();
+  if (st.ok()) st = impl.check_batch("batch");
+  impl.in_batch = false;
+  if (st.ok()) st = impl.exec("COMMIT", "batch (commit)");
+  // A failed COMMIT may leave the transaction open (SQLITE_BUSY, some I/O errors): end it, so that
+  // nothing of the batch is committed later by accident.
+  if (!st.ok() && sqlite3_get_autocommit(impl.db.get()) == 0)
+    sqlite3_exec(impl.db.get(), "ROLLBACK", nullptr, nullptr, nullptr);
+  return st;
+}
+
 // ---- submit ------------------------------------------------------------------------------------
 
-Result<SubmitResult> Store::submit(const QueueSubmission& s, double now_unix_s) {
-  const std::string where = "scheduler store " + path_ + ": submit '" + s.request_id + "'";
-  if (s.request_id.empty()) return invalid_argument("scheduler store " + path_ + ": submit: empty request_id");
-  if (s.songs.empty()) return invalid_argument(where + ": no songs");
-  std::set<std::string> ids;
-  for (const Song& song : s.songs) {
-    if (song.song_id.empty()) return invalid_argument(where + ": a song (source '" + song.source + "') has no song_id");
-    if (!ids.insert(song.song_id).second) return invalid_argument(where + ": song_id '" + song.song_id + "' repeats");
-  }
-  if (!std::isfinite(s.target_f1)) return invalid_argument(where + ": target_f1 is not finite");
-
-  // Clips first, outside the write lock.
-  struct Accepted {
-    const Song* song;
-    uint32_t num_steps;
-    std::vector<Clip> clips;
-  };
-  std::vector<Accepted> accepted;
-  std::vector<SongRejection> rejected;
-  for (const Song& song : s.songs) {
+PreparedSubmission Store::prepare(QueueSubmission s) {
+  PreparedSubmission p;
+  for (size_t i = 0; i < s.songs.size(); ++i) {
+    const Song& song = s.songs[i];
     auto traj = music::make_trajectory(song);
     if (!traj.ok()) {
-      rejected.push_back({song.source.empty() ? song.song_id : song.source, traj.status().message()});
+      p.rejected.push_back({song.source.empty() ? song.song_id : song.source, traj.status().message()});
       continue;
     }
-    accepted.push_back({&song, static_cast<uint32_t>(traj->num_steps()), music::split_clips(*traj, song.song_id)});
+    p.accepted.push_back({i, static_cast<uint32_t>(traj->num_steps()), music::split_clips(*traj, song.song_id)});
   }
+  p.submission = std::move(s);
+  return p;
+}
+
+Result<SubmitResult> Store::submit(const QueueSubmission& s, double now_unix_s) {
+  return submit(prepare(s), now_unix_s);
+}
+
+Result<SubmitResult> Store::submit(const PreparedSubmission& p, double now_unix_s) {
+  StagedSubmission progress;
+  auto r = submit_part(p, progress, std::numeric_limits<uint32_t>::max(), now_unix_s);
+  if (!r.ok()) return r.status();
+  PIANOLA_CHECK(r->has_value(), "a submission in one part was left unfinished");
+  return std::move(**r);
+}
+
+Result<std::optional<SubmitResult>> Store::submit_part(const PreparedSubmission& p, StagedSubmission& progress,
+                                                       uint32_t max_jobs, double now_unix_s) {
+  const QueueSubmission& s = p.submission;
+  const std::string where = "scheduler store " + path_ + ": submit '" + s.request_id + "'";
+  const bool first = progress.queue_id.empty();
+  if (max_jobs == 0) return invalid_argument(where + ": max_jobs must be > 0");
+  if (first) {
+    if (s.request_id.empty()) return invalid_argument("scheduler store " + path_ + ": submit: empty request_id");
+    if (s.songs.empty()) return invalid_argument(where + ": no songs");
+    std::set<std::string> ids;
+    for (const Song& song : s.songs) {
+      if (song.song_id.empty())
+        return invalid_argument(where + ": a song (source '" + song.source + "') has no song_id");
+      if (!ids.insert(song.song_id).second) return invalid_argument(where + ": song_id '" + song.song_id + "' repeats");
+    }
+    if (!std::isfinite(s.target_f1)) return invalid_argument(where + ": target_f1 is not finite");
+    for (size_t i = 0; i < p.accepted.size(); ++i)  // prepare() made it from this very submission
+      PIANOLA_CHECK(p.accepted[i].song < s.songs.size() && (i == 0 || p.accepted[i - 1].song < p.accepted[i].song),
+                    "a PreparedSubmission that prepare() did not make");
+  }
+  const auto& accepted = p.accepted;
+  const auto& rejected = p.rejected;
+  uint32_t total_jobs = 0;
+  for (const auto& a : accepted) total_jobs += static_cast<uint32_t>(a.clips.size());
 
   Impl& impl = *impl_;
   const std::string_view op = "submit";
   Transaction tx(impl);
   PIANOLA_RETURN_IF_ERROR(tx.begin(op));
   SubmitResult out;
-  {
-    static const std::string kSql = "SELECT queue_id, songs_accepted, jobs_created FROM queues WHERE request_id = ?1";
-    auto st = impl.prepare(kSql, "submit (looking up request_id)");
-    if (!st.ok()) return st.status();
-    Query q(impl, *st, "submit (looking up request_id)");
-    q.bind(1, s.request_id);
-    auto row = q.step();
-    if (!row.ok()) return row.status();
-    if (*row) {
-      out.queue_id = q.text(0);
-      out.songs_accepted = q.u32(1);
-      out.jobs_created = q.u32(2);
-      out.duplicate = true;
-    }
-  }
-  if (out.duplicate) {
-    static const std::string kSql = "SELECT source, reason FROM rejections WHERE queue_id = ?1 ORDER BY rowid";
-    auto st = impl.prepare(kSql, "submit (reading rejections)");
-    if (!st.ok()) return st.status();
-    Query q(impl, *st, "submit (reading rejections)");
-    q.bind(1, out.queue_id);
-    for (;;) {
+  out.queue_id = progress.queue_id;
+  out.songs_accepted = static_cast<uint32_t>(accepted.size());
+  out.jobs_created = total_jobs;
+  out.rejected = rejected;
+  if (first) {
+    bool found = false, staged = false;
+    {
+      static const std::string kSql =
+          "SELECT queue_id, songs_accepted, jobs_created, staged FROM queues WHERE request_id = ?1";
+      auto st = impl.prepare(kSql, "submit (looking up request_id)");
+      if (!st.ok()) return st.status();
+      Query q(impl, *st, "submit (looking up request_id)");
+      q.bind(1, s.request_id);
       auto row = q.step();
       if (!row.ok()) return row.status();
-      if (!*row) break;
-      out.rejected.push_back({q.text(0), q.text(1)});
+      if (*row) {
+        found = true;
+        out.queue_id = q.text(0);
+        out.songs_accepted = q.u32(1);
+        out.jobs_created = q.u32(2);
+        out.duplicate = true;
+        staged = q.i64(3) != 0;
+      }
     }
-    return out;  // the transaction rolls back: nothing was written
-  }
-  if (accepted.empty()) {
-    std::string reasons;
-    for (const SongRejection& r : rejected) reasons += "; " + r.source + ": " + r.reason;
-    return invalid_argument(where + ": every song was rejected" + reasons);
+    if (staged)
+      return unavailable(where + ": an earlier copy of this request is still being stored (queue " + out.queue_id +
+                         "); its reply answers this one");
+    if (found) {
+      out.rejected.clear();
+      static const std::string kSql = "SELECT source, reason FROM rejections WHERE queue_id = ?1 ORDER BY rowid";
+      auto st = impl.prepare(kSql, "submit (reading rejections)");
+      if (!st.ok()) return st.status();
+      Query q(impl, *st, "submit (reading rejections)");
+      q.bind(1, out.queue_id);
+      for (;;) {
+        auto row = q.step();
+        if (!row.ok()) return row.status();
+        if (!*row) break;
+        out.rejected.push_back({q.text(0), q.text(1)});
+      }
+      return std::optional<SubmitResult>(std::move(out));  // the transaction rolls back: nothing was written
+    }
+    if (accepted.empty()) {
+      std::string reasons;
+      for (const SongRejection& r : rejected) reasons += "; " + r.source + ": " + r.reason;
+      return invalid_argument(where + ": every song was rejected" + reasons);
+    }
+    int64_t seq = 0;
+    {
+      static const std::string kSql = "SELECT COALESCE(MAX(seq), 0) + 1 FROM queues";
+      auto st = impl.prepare(kSql, "submit (numbering the queue)");
+      if (!st.ok()) return st.status();
+      Query q(impl, *st, "submit (numbering the queue)");
+      auto row = q.step();
+      if (!row.ok()) return row.status();
+      seq = q.i64(0);
+    }
+    char id[32];
+    std::snprintf(id, sizeof id, "q%06lld", static_cast<long long>(seq));
+    out.queue_id = id;
+    {
+      // Staged until its last job is stored: no other call sees the queue or its jobs before.
+      static const std::string kSql =
+          "INSERT INTO queues (seq, queue_id, request_id, client, kind, priority, target_f1, step_budget, "
+          "songs_accepted, jobs_created, created_unix_s, staged) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, 1)";
+      auto st = impl.prepare(kSql, "submit (inserting the queue)");
+      if (!st.ok()) return st.status();
+      Query q(impl, *st, "submit (inserting the queue)");
+      q.bind(1, seq)
+          .bind(2, out.queue_id)
+          .bind(3, s.request_id)
+          .bind(4, s.client)
+          .bind(5, static_cast<uint32_t>(s.kind))
+          .bind(6, s.priority)
+          .bind(7, s.target_f1)
+          .bind(8, s.step_budget)
+          .bind(9, out.songs_accepted)
+          .bind(10, out.jobs_created)
+          .bind(11, now_unix_s);
+      PIANOLA_RETURN_IF_ERROR(q.run());
+    }
+    for (const SongRejection& r : rejected) {
+      static const std::string kSql = "INSERT INTO rejections (queue_id, source, reason) VALUES (?1, ?2, ?3)";
+      auto st = impl.prepare(kSql, "submit (inserting a rejection)");
+      if (!st.ok()) return st.status();
+      Query q(impl, *st, "submit (inserting a rejection)");
+      q.bind(1, out.queue_id).bind(2, r.source).bind(3, r.reason);
+      PIANOLA_RETURN_IF_ERROR(q.run());
+    }
   }
 
-  int64_t seq = 0;
-  {
-    static const std::string kSql = "SELECT COALESCE(MAX(seq), 0) + 1 FROM queues";
-    auto st = impl.prepare(kSql, "submit (numbering the queue)");
-    if (!st.ok()) return st.status();
-    Query q(impl, *st, "submit (numbering the queue)");
-    auto row = q.step();
-    if (!row.ok()) return row.status();
-    seq = q.i64(0);
-  }
-  char id[32];
-  std::snprintf(id, sizeof id, "q%06lld", static_cast<long long>(seq));
-  out.queue_id = id;
-  out.songs_accepted = static_cast<uint32_t>(accepted.size());
-  out.rejected = rejected;
-  for (const Accepted& a : accepted) out.jobs_created += static_cast<uint32_t>(a.clips.size());
-
-  {
-    static const std::string kSql =
-        "INSERT INTO queues (seq, queue_id, request_id, client, kind, priority, target_f1, step_budget, "
-        "songs_accepted, jobs_created, created_unix_s) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)";
-    auto st = impl.prepare(kSql, "submit (inserting the queue)");
-    if (!st.ok()) return st.status();
-    Query q(impl, *st, "submit (inserting the queue)");
-    q.bind(1, seq)
-        .bind(2, out.queue_id)
-        .bind(3, s.request_id)
-        .bind(4, s.client)
-        .bind(5, static_cast<uint32_t>(s.kind))
-        .bind(6, s.priority)
-        .bind(7, s.target_f1)
-        .bind(8, s.step_budget)
-        .bind(9, out.songs_accepted)
-        .bind(10, out.jobs_created)
-        .bind(11, now_unix_s);
-    PIANOLA_RETURN_IF_ERROR(q.run());
-  }
-  for (const SongRejection& r : rejected) {
-    static const std::string kSql = "INSERT INTO rejections (queue_id, source, reason) VALUES (?1, ?2, ?3)";
-    auto st = impl.prepare(kSql, "submit (inserting a rejection)");
-    if (!st.ok()) return st.status();
-    Query q(impl, *st, "submit (inserting a rejection)");
-    q.bind(1, out.queue_id).bind(2, r.source).bind(3, r.reason);
-    PIANOLA_RETURN_IF_ERROR(q.run());
-  }
+  // Jobs [from, to) of the submission, numbered across its songs in order; a song is stored with
+  // its first clip.
   static const std::string kSongSql =
       "INSERT INTO songs (queue_id, song_id, title, source, num_steps, data) VALUES (?1, ?2, ?3, ?4, ?5, ?6)";
   static const std::string kClipSql =
@@ -679,26 +771,35 @@ Result<SubmitResult> Store::submit(const QueueSubmission& s, double now_unix_s) 
   if (!clip_st.ok()) return clip_st.status();
   auto job_st = impl.prepare(kJobSql, "submit (inserting a job)");
   if (!job_st.ok()) return job_st.status();
-  uint32_t n = 0;
-  for (const Accepted& a : accepted) {
-    {
+  const uint32_t from = progress.jobs_stored;
+  const uint32_t to = total_jobs - from > max_jobs ? from + max_jobs : total_jobs;
+  uint32_t n = 0;  // number of the first job of the song at hand
+  for (const auto& a : accepted) {
+    const uint32_t count = static_cast<uint32_t>(a.clips.size());
+    if (n + count <= from || n >= to) {
+      n += count;
+      continue;
+    }
+    const Song& song = s.songs[a.song];
+    if (n >= from) {
       Query q(impl, *song_st, "submit (inserting a song)");
       q.bind(1, out.queue_id)
-          .bind(2, a.song->song_id)
-          .bind(3, a.song->title)
-          .bind(4, a.song->source)
+          .bind(2, song.song_id)
+          .bind(3, song.title)
+          .bind(4, song.source)
           .bind(5, a.num_steps)
-          .bind_blob(6, encode_song(*a.song));
+          .bind_blob(6, encode_song(song));
       PIANOLA_RETURN_IF_ERROR(q.run());
     }
-    for (const Clip& c : a.clips) {
+    for (uint32_t k = std::max(from, n) - n; k < count && n + k < to; ++k) {
+      const Clip& c = a.clips[k];
       {
         Query q(impl, *clip_st, "submit (inserting a clip)");
         q.bind(1, out.queue_id).bind(2, c.song_id).bind(3, c.index).bind(4, c.start_step).bind(5, c.num_steps);
         PIANOLA_RETURN_IF_ERROR(q.run());
       }
       Query q(impl, *job_st, "submit (inserting a job)");
-      q.bind(1, out.queue_id + "-" + std::to_string(n++))
+      q.bind(1, out.queue_id + "-" + std::to_string(n + k))
           .bind(2, out.queue_id)
           .bind(3, static_cast<uint32_t>(s.kind))
           .bind(4, s.priority)
@@ -710,9 +811,37 @@ Result<SubmitResult> Store::submit(const QueueSubmission& s, double now_unix_s) 
           .bind(10, s.step_budget);
       PIANOLA_RETURN_IF_ERROR(q.run());
     }
+    n += count;
+  }
+  if (to == total_jobs) {
+    static const std::string kSql = "UPDATE queues SET staged = 0 WHERE queue_id = ?1";
+    auto r = impl.change(kSql, out.queue_id, "submit (publishing the queue)");
+    if (!r.ok()) return r.status();
   }
   PIANOLA_RETURN_IF_ERROR(tx.commit(op));
-  return out;
+  progress.queue_id = out.queue_id;
+  progress.jobs_stored = to;
+  if (to < total_jobs) return std::optional<SubmitResult>();
+  return std::optional<SubmitResult>(std::move(out));
+}
+
+Result<int> Store::discard_staged() {
+  Impl& impl = *impl_;
+  Transaction tx(impl);
+  PIANOLA_RETURN_IF_ERROR(tx.begin("discard_staged"));
+  int queues = 0;
+  // Children first (foreign keys); a staged queue has no leases, errors or dependants yet.
+  for (const char* table : {"jobs", "clips", "songs", "rejections", "queues"}) {
+    const std::string sql =
+        std::string("DELETE FROM ") + table + " WHERE queue_id IN (SELECT queue_id FROM queues WHERE staged = 1)";
+    auto st = impl.prepare(sql, "discard_staged");
+    if (!st.ok()) return st.status();
+    Query q(impl, *st, "discard_staged");
+    PIANOLA_RETURN_IF_ERROR(q.run());
+    queues = q.changes();  // the last statement deletes the queues themselves
+  }
+  PIANOLA_RETURN_IF_ERROR(tx.commit("discard_staged"));
+  return queues;
 }
 
 Result<JobRecord> Store::add_job(const NewJob& j) {
@@ -801,7 +930,7 @@ WITH heads AS (
              AND (j.depends_on IS NULL
                   OR EXISTS (SELECT 1 FROM jobs d WHERE d.job_id = j.depends_on AND d.state = 'succeeded'))
            ORDER BY j.priority DESC, j.seq LIMIT 1) AS head
-  FROM queues q)
+  FROM queues q WHERE q.staged = 0)
 SELECT j.seq, j.queue_id FROM heads h JOIN jobs j ON j.seq = h.head
 ORDER BY j.priority DESC, h.last_granted, j.seq LIMIT 1)sql";
   int64_t seq = 0;
@@ -856,11 +985,12 @@ Status Store::renew(const std::string& lease_id, double now_unix_s, double lease
   static const std::string kSql =
       "UPDATE jobs SET lease_expires_unix_s = ?2 WHERE lease_id = ?1 AND state = 'leased' "
       "AND lease_expires_unix_s > ?3";
+  PIANOLA_RETURN_IF_ERROR(impl_->check_batch("renew"));
   auto st = impl_->prepare(kSql, "renew");
   if (!st.ok()) return st.status();
   Query q(*impl_, *st, "renew");
   q.bind(1, lease_id).bind(2, now_unix_s + lease_s).bind(3, now_unix_s);
-  PIANOLA_RETURN_IF_ERROR(q.run());  // autocommit: one statement, one transaction
+  PIANOLA_RETURN_IF_ERROR(q.run());  // one statement: atomic alone (its own transaction, or part of a batch)
   if (q.changes() == 0)
     return not_found("scheduler store " + path_ + ": renew: lease '" + lease_id +
                      "' is not held (expired, finished, cancelled or unknown); stop the job");
@@ -872,11 +1002,12 @@ Status Store::progress(const std::string& lease_id, uint64_t env_steps, float be
   static const std::string kSql =
       "UPDATE jobs SET env_steps = ?2, best_f1 = MAX(best_f1, ?3), "
       "checkpoint_version = MAX(checkpoint_version, ?4) WHERE lease_id = ?1 AND state = 'leased'";
+  PIANOLA_RETURN_IF_ERROR(impl_->check_batch("progress"));
   auto st = impl_->prepare(kSql, "progress");
   if (!st.ok()) return st.status();
   Query q(*impl_, *st, "progress");
   q.bind(1, lease_id).bind(2, env_steps).bind(3, best_f1).bind(4, checkpoint_version);
-  PIANOLA_RETURN_IF_ERROR(q.run());
+  PIANOLA_RETURN_IF_ERROR(q.run());  // one statement: atomic alone (its own transaction, or part of a batch)
   if (q.changes() == 0)
     return not_found("scheduler store " + path_ + ": progress: lease '" + lease_id + "' is not held");
   return {};
@@ -911,6 +1042,8 @@ Status Store::finish(const std::string& lease_id, JobOutcome outcome, const std:
   } else if (outcome == JobOutcome::kCancelled) {
     state = kCancelled;
     if (!reason.empty()) error = "cancelled by the worker (lease " + lease_id + "): " + reason;
+  } else if (outcome == JobOutcome::kReleased) {
+    state = kQueued;  // given back unfinished: no attempt counted, the checkpoint is kept
   } else if (outcome != JobOutcome::kSucceeded) {
     return invalid_argument("scheduler store " + path_ + ": finish: unknown outcome " +
                             std::to_string(static_cast<uint32_t>(outcome)));
@@ -974,6 +1107,35 @@ Result<int> Store::expire(double now_unix_s) {
   return static_cast<int>(expired.size());
 }
 
+Result<int> Store::extend_leases(double until_unix_s) {
+  if (!std::isfinite(until_unix_s))
+    return invalid_argument("scheduler store " + path_ + ": extend_leases: the time must be finite");
+  static const std::string kSql =
+      "UPDATE jobs SET lease_expires_unix_s = ?1 WHERE state = 'leased' AND lease_expires_unix_s < ?1";
+  PIANOLA_RETURN_IF_ERROR(impl_->check_batch("extend_leases"));
+  auto st = impl_->prepare(kSql, "extend_leases");
+  if (!st.ok()) return st.status();
+  Query q(*impl_, *st, "extend_leases");
+  q.bind(1, until_unix_s);
+  PIANOLA_RETURN_IF_ERROR(q.run());  // one statement: atomic alone (its own transaction, or part of a batch)
+  return q.changes();
+}
+
+Result<std::vector<LeasedJob>> Store::leased_jobs() {
+  static const std::string kSql =
+      "SELECT job_id, kind, lease_id, worker_id FROM jobs WHERE state = 'leased' ORDER BY seq";
+  auto st = impl_->prepare(kSql, "leased_jobs");
+  if (!st.ok()) return st.status();
+  Query q(*impl_, *st, "leased_jobs");
+  std::vector<LeasedJob> out;
+  for (;;) {
+    auto row = q.step();
+    if (!row.ok()) return row.status();
+    if (!*row) return out;
+    out.push_back({q.text(0), static_cast<JobKind>(q.u32(1)), q.text(2), q.text(3)});
+  }
+}
+
 // ---- operator commands -------------------------------------------------------------------------
 
 Status Store::cancel(const std::string& id) {
@@ -1029,17 +1191,18 @@ Status Store::retry(const std::string& id) {
 
 Result<std::vector<JobRecord>> Store::jobs(const std::string& queue_id) {
   // One read transaction so the job rows and their errors are one snapshot.
-  PIANOLA_RETURN_IF_ERROR(impl_->exec("BEGIN", "jobs (begin)"));
-  auto out = queue_id.empty() ? impl_->select_jobs("", nullptr, "jobs")
-                              : impl_->select_jobs("WHERE queue_id = ?1", &queue_id, "jobs");
-  Status end = impl_->exec(out.ok() ? "COMMIT" : "ROLLBACK", "jobs (end)");
+  Transaction tx(*impl_, Transaction::Mode::kRead);
+  PIANOLA_RETURN_IF_ERROR(tx.begin("jobs"));
+  auto out = queue_id.empty()
+                 ? impl_->select_jobs(std::string("WHERE ") + kVisibleJob, nullptr, "jobs")
+                 : impl_->select_jobs(std::string("WHERE queue_id = ?1 AND ") + kVisibleJob, &queue_id, "jobs");
   if (!out.ok()) return out.status();
-  if (!end.ok()) return end;
+  PIANOLA_RETURN_IF_ERROR(tx.commit("jobs"));
   return out;
 }
 
 Result<JobRecord> Store::job(const std::string& job_id) {
-  auto out = impl_->select_jobs("WHERE job_id = ?1", &job_id, "job");
+  auto out = impl_->select_jobs(std::string("WHERE job_id = ?1 AND ") + kVisibleJob, &job_id, "job");
   if (!out.ok()) return out.status();
   if (out->empty()) return not_found("scheduler store " + path_ + ": no job '" + job_id + "'");
   return std::move(out->front());
@@ -1067,7 +1230,7 @@ SELECT q.queue_id, q.request_id, q.client, q.priority,
        COUNT(CASE WHEN j.state = 'queued' THEN 1 END), COUNT(CASE WHEN j.state = 'leased' THEN 1 END),
        COUNT(CASE WHEN j.state = 'succeeded' THEN 1 END), COUNT(CASE WHEN j.state = 'failed' THEN 1 END),
        COUNT(CASE WHEN j.state = 'cancelled' THEN 1 END)
-FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id GROUP BY q.seq ORDER BY q.seq)sql";
+FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id WHERE q.staged = 0 GROUP BY q.seq ORDER BY q.seq)sql";
   auto st = impl_->prepare(kSql, "queue_counts");
   if (!st.ok()) return st.status();
   Query q(*impl_, *st, "queue_counts");

@@ -1,16 +1,25 @@
 // The scheduler's durable state: queues, songs, clips turned into jobs, and the leases on them, in
-// one SQLite database (WAL journal, every mutation one transaction).
+// one SQLite database (WAL journal; every mutation one transaction, or a savepoint in one batch).
 //
 // A job moves queued -> leased -> succeeded, or back to queued (a failure below max_attempts, an
 // expired lease), or to failed (max_attempts failures) or cancelled. A job is runnable when it is
 // queued and the job it depends on (if any) has succeeded. grant() hands out the best runnable job:
 // highest priority first, then the queue that was granted least recently (round-robin fairness
-// between queues), then the oldest job. Each grant is one BEGIN IMMEDIATE transaction, so any number
-// of Store objects (threads or processes) on one file never hand out one job twice.
+// between queues), then the oldest job. Each grant is one BEGIN IMMEDIATE transaction (or part of
+// one batch, which holds the write lock from its start), so any number of Store objects (threads or
+// processes) on one file never hand out one job twice.
 //
-// Durability: every successful call that changes state has committed before it returns. With
-// Synchronous::kFull (the default) a commit survives power loss; with kNormal it survives a killed
-// process (kill -9) but the last commits may be lost on power loss or an OS crash.
+// Durability: every successful call that changes state has committed before it returns, except
+// inside batch() (below), where it has committed once batch() returned OK. With Synchronous::kFull
+// (the default) a commit survives power loss; with kNormal it survives a killed process (kill -9)
+// but the last commits may be lost on power loss or an OS crash.
+//
+// Batches (group commit): a commit with kFull costs one fsync, which bounds a Store to the disk's
+// fsyncs/s when every call commits alone. batch(body) runs body's calls in one transaction instead:
+// each call is a savepoint, so a call that fails undoes only its own changes and returns its error
+// as it would alone, and all the successful ones commit together, one fsync for all. The daemon
+// handles every request queued while the previous batch committed as one batch, and answers them
+// only after batch() returned: a grant or a reply is still durable before anyone sees it.
 //
 // Times are seconds since the Unix epoch (double), passed in by the caller so that tests and the
 // daemon control the clock; the store never reads the clock itself.
@@ -25,6 +34,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -36,7 +46,7 @@
 namespace pianola::scheduler {
 
 // The schema version this binary creates and migrates to (see the migration list in store.cpp).
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 // Job states as stored (the `state` column and JobRecord::state).
 inline constexpr const char* kQueued = "queued";
@@ -91,6 +101,24 @@ struct SubmitResult {
   bool duplicate = false;               // the request_id was seen before: the original ids and counts, nothing new
 };
 
+// A submission with its songs cut into clips (Store::prepare), ready for Store::submit.
+struct PreparedSubmission {
+  struct SongClips {
+    size_t song = 0;  // index into submission.songs
+    uint32_t num_steps = 0;
+    std::vector<Clip> clips;
+  };
+  QueueSubmission submission;
+  std::vector<SongClips> accepted;      // songs that split, in submission order
+  std::vector<SongRejection> rejected;  // songs that did not, with the reason
+};
+
+// How far Store::submit_part got with a submission.
+struct StagedSubmission {
+  std::string queue_id;      // allocated by the first part
+  uint32_t jobs_stored = 0;  // jobs stored by the parts so far
+};
+
 // An extra job added to an existing queue (a dagger or eval job after a specialist, for example).
 struct NewJob {
   std::string queue_id;
@@ -101,6 +129,14 @@ struct NewJob {
   std::string depends_on;   // an existing job id, or empty
   float target_f1 = 0.0f;
   uint64_t step_budget = 0;
+};
+
+// A job under lease (Store::leased_jobs).
+struct LeasedJob {
+  std::string job_id;
+  JobKind kind = JobKind::kSpecialist;
+  std::string lease_id;
+  std::string worker_id;
 };
 
 // Jobs per state of one queue, for `pianola status`.
@@ -128,6 +164,17 @@ class Store {
   int schema_version() const { return schema_version_; }
   const std::string& path() const { return path_; }
 
+  // Runs `body`, whose calls of this Store (any of them, reads too) then share one write transaction
+  // (BEGIN IMMEDIATE ... COMMIT; each call a savepoint in it), committed when body returns OK: one
+  // fsync for all of them. Returns body's error (everything of the batch rolled back, the calls
+  // that returned OK included), or the commit's; OK means every call that returned OK is durable.
+  // Results of calls inside body must not be acted on outside the process (replies sent, files
+  // written) before batch() returned OK. If SQLite rolls the transaction back itself (a full disk,
+  // an I/O error), every later call in body fails with kInternal and batch() reports it. The write
+  // lock is held for the whole batch: other Stores on the file wait (busy_timeout_ms), so keep
+  // batches short. Batches do not nest (kInvalidArgument).
+  Status batch(const std::function<Status()>& body);
+
   // Stores a queue, its songs and one job of kind s.kind per 550-step clip, all in one transaction,
   // at `now_unix_s`. Songs that cannot be split (no notes, bad times, ...) are rejected with a reason
   // and the rest accepted. Idempotent on s.request_id: a repeat returns the original queue id and
@@ -135,6 +182,26 @@ class Store {
   // (kInvalidArgument) on an empty request_id, no songs, an empty or repeated song_id, or when every
   // song is rejected (nothing is stored then).
   Result<SubmitResult> submit(const QueueSubmission& s, double now_unix_s = 0);
+  // The same in two halves: prepare() cuts the songs into clips (CPU work, tens of milliseconds for
+  // thousands of clips; no database, so any thread may run it while this Store serves other calls),
+  // and submit(prepared) validates and stores exactly as submit(s) does.
+  static PreparedSubmission prepare(QueueSubmission s);
+  Result<SubmitResult> submit(const PreparedSubmission& p, double now_unix_s = 0);
+  // The same stored in parts of at most max_jobs (> 0) jobs, one call (one transaction) each, so
+  // that a caller serving other requests meanwhile never waits for thousands of inserts at once:
+  // call it with the same `p` and `progress` (empty at first) until it returns the SubmitResult
+  // (nullopt: more parts to go). The queue is staged until its last part: no other call (grant,
+  // jobs, queue_counts, cancel, ...) sees it or its jobs before, and the last part publishes it
+  // atomically. The first part validates and handles repeats as submit() does; a repeat of a
+  // request id whose queue is still staged gets kUnavailable (the first copy's result answers it).
+  // A sequence that is not finished (the process died, a part failed) leaves a staged queue: see
+  // discard_staged().
+  Result<std::optional<SubmitResult>> submit_part(const PreparedSubmission& p, StagedSubmission& progress,
+                                                  uint32_t max_jobs, double now_unix_s = 0);
+  // Deletes every staged queue (the remains of unfinished submit_part sequences; their clients
+  // never got a reply and send them again) and returns how many. Only for the one process that
+  // stores submissions in parts, when none is in progress: the daemon calls it on start.
+  Result<int> discard_staged();
 
   // Adds one job to an existing queue (kNotFound for an unknown queue, song, clip or dependency).
   Result<JobRecord> add_job(const NewJob& j);
@@ -155,12 +222,22 @@ class Store {
 
   // Ends a held lease. kSucceeded: the job succeeded. kFailed: attempts + 1 and the reason kept; the
   // job is queued again (resuming its checkpoint) or, at max_attempts, failed. kCancelled: the job
-  // is cancelled. kNotFound when the lease is not held.
+  // is cancelled. kReleased: the worker gave it back unfinished; it is queued again (resuming its
+  // checkpoint) with no attempt counted. kNotFound when the lease is not held.
   Status finish(const std::string& lease_id, JobOutcome outcome, const std::string& reason);
 
   // Puts every lease that expired at or before now_unix_s back in the queue (keeping its
   // checkpoint_version, counting an expiration, keeping the reason). Returns how many.
   Result<int> expire(double now_unix_s);
+
+  // Moves the expiry of every held lease that would expire before `until_unix_s` to that time, and
+  // returns how many. The daemon calls it on start with now + lease_s: a scheduler that was down
+  // longer than a lease does not expire the leases of workers that kept running meanwhile; they get
+  // one lease period to heartbeat again.
+  Result<int> extend_leases(double until_unix_s);
+
+  // Every job under lease, in submission order (cheap: no songs, no errors).
+  Result<std::vector<LeasedJob>> leased_jobs();
 
   // Cancels a queue (all its queued and leased jobs) or one queued or leased job; a cancelled
   // lease is no longer held. kNotFound for an unknown id, kInvalidArgument for a finished job.

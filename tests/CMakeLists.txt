@@ -48,3 +48,14 @@ pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
 pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler)
 # the scheduler daemon and its commands as real processes (real topic names: SERIAL).
 pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler)
+# cli/: the monitor's model.
+pianola_test(cli_monitor_test 0 cli/monitor_test.cpp LIBS pianola_commands)
+# learners and actors working by lease under the scheduler, `pianola up`; kill -9 of scheduler and learner.
+pianola_test(scheduler_lease_fleet_test 67 SERIAL scheduler/lease_fleet_test.cpp LIBS pianola_scheduler)
+
+# Multi-host (issue 6): scheduler, learner and two actors in four network namespaces joined by veths
+# and a bridge, discovery across them, one actor host cut off mid-run. Needs root and `ip netns`;
+# exits 77 (skipped) otherwise.
+add_test(NAME multihost_netns_fleet
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/multihost/netns_fleet.sh $<TARGET_FILE:pianola>)
+set_tests_properties(multihost_netns_fleet PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)

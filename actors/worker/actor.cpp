@@ -15,6 +15,7 @@
 #include "common/log.h"
 #include "common/process.h"
 #include "common/topics.h"
+#include "scheduler/client.h"
 
 namespace pianola::actor {
 namespace {
@@ -39,15 +40,13 @@ uint64_t episode_seed(uint64_t run_seed, const std::string& job_id, const std::s
 
 Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
   const std::string who = "actor " + o.actor_id;
+  auto stopping = [&] { return shutdown.requested() || (o.stop && o.stop()); };
   // 1. The job.
   std::mutex job_mu;
   std::condition_variable job_cv;
   std::optional<JobSpec> job;
   SubscribeOptions<JobSpec> job_opts;
-  job_opts.accept = [&](const JobSpec& j) -> Invalid {
-    if (j.job_id == o.job_id) return std::nullopt;
-    return "another job";
-  };
+  job_opts.want = [&](const JobSpec& j) { return j.job_id == o.job_id; };
   auto job_sub = bus.subscribe<JobSpec>(
       topics::kJobs,
       [&](const JobSpec& j) {
@@ -61,7 +60,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
     std::unique_lock lock(job_mu);
     const auto deadline =
         Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.job_wait_s));
-    while (!job && !shutdown.requested()) {
+    while (!job && !stopping()) {
       if (job_cv.wait_until(lock, std::min(deadline, Clock::now() + std::chrono::milliseconds(200))) ==
               std::cv_status::timeout &&
           Clock::now() >= deadline) {
@@ -91,10 +90,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
   PolicySlot slot;
   LogRateLimiter bad_weights_log;
   SubscribeOptions<PolicyWeights> w_opts;
-  w_opts.accept = [&](const PolicyWeights& w) -> Invalid {
-    if (w.job_id == o.job_id) return std::nullopt;
-    return "another job";
-  };
+  w_opts.want = [&](const PolicyWeights& w) { return w.job_id == o.job_id; };
   auto w_sub = bus.subscribe<PolicyWeights>(
       topics::kWeights,
       [&](const PolicyWeights& w) {
@@ -150,10 +146,10 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
     slot.fresh = false;
   };
 
-  while (!shutdown.requested() && (o.max_episodes == 0 || static_cast<int64_t>(episodes) < o.max_episodes)) {
+  while (!stopping() && (o.max_episodes == 0 || static_cast<int64_t>(episodes) < o.max_episodes)) {
     // Wait for a policy and a learner reading this job's transitions.
     bool waiting_logged = false;
-    while (!shutdown.requested()) {
+    while (!stopping()) {
       take_fresh();
       if (current && tr_pub->matched_readers() > 0) break;
       if (!waiting_logged) {
@@ -163,7 +159,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
       std::unique_lock lock(slot.mu);
       slot.cv.wait_for(lock, std::chrono::milliseconds(200));
     }
-    if (shutdown.requested()) break;
+    if (stopping()) break;
 
     const uint64_t episode = episodes++;
     const bool eval = o.eval_only || (o.eval_every > 0 && (episode + 1) % static_cast<uint64_t>(o.eval_every) == 0);
@@ -173,7 +169,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
     const uint64_t start_version = version;
     penv.reset(trajectory);
     float ret = 0;
-    while (!penv.done() && !shutdown.requested()) {
+    while (!penv.done() && !stopping()) {
       take_fresh();
       const auto obs = penv.observation();
       std::copy(obs.begin() + kGoalDim, obs.end(), state.begin());
@@ -245,6 +241,36 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
     es.terms = penv.episode_terms();
     es.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
     (void)ep_pub->write(es);
+  }
+  return Status::success();
+}
+
+Status run_leased_actor(Bus& bus, const LeasedActorOptions& o, ShutdownSignal& shutdown) {
+  scheduler::LeaseClientOptions co;
+  co.worker_id = o.actor_id;
+  co.role = WorkerRole::kActor;
+  co.kinds = {JobKind::kSpecialist};
+  co.host = host_name();
+  auto client = scheduler::LeaseClient::create(bus, co);
+  if (!client.ok()) return client.status();
+  scheduler::LeaseClient& lease = **client;
+  const std::string who = "actor " + o.actor_id;
+  log_line(LogLevel::kInfo, who, "asking the scheduler for a job to feed");
+  while (!shutdown.requested()) {
+    auto grant = lease.acquire([&] { return shutdown.requested(); });
+    if (!grant) break;
+    log_line(LogLevel::kInfo, who, "feeding " + grant->job_id + " (lease " + grant->lease_id + ")");
+    ActorOptions ao;
+    ao.job_id = grant->job_id;
+    ao.actor_id = o.actor_id;
+    ao.eval_every = o.eval_every;
+    ao.job_wait_s = o.job_wait_s;
+    ao.stop = [&] { return lease.lost(); };
+    const Status st = run_actor(bus, ao, shutdown);
+    if (!st.ok() && !lease.lost()) {
+      log_line(LogLevel::kWarn, who, grant->job_id + ": " + st.message() + "; asking again");
+      shutdown.wait_for(std::chrono::seconds(1));
+    }
   }
   return Status::success();
 }

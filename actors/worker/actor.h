@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "common/bus.h"
@@ -24,16 +25,27 @@ namespace pianola::actor {
 
 struct ActorOptions {
   std::string job_id;
-  std::string actor_id;      // unique per actor; seeds its random stream with the job's seed
-  int eval_every = 0;        // every Nth episode is an evaluation episode (0: never)
-  bool eval_only = false;    // every episode evaluates (no transitions)
-  int64_t max_episodes = 0;  // stop after this many episodes (0: run until shutdown)
-  double job_wait_s = 60;    // give up if the job's JobSpec does not appear within this time
+  std::string actor_id;        // unique per actor; seeds its random stream with the job's seed
+  int eval_every = 0;          // every Nth episode is an evaluation episode (0: never)
+  bool eval_only = false;      // every episode evaluates (no transitions)
+  int64_t max_episodes = 0;    // stop after this many episodes (0: run until shutdown)
+  double job_wait_s = 60;      // give up if the job's JobSpec does not appear within this time
+  std::function<bool()> stop;  // optional: true ends the run at the next step, as shutdown does
 };
 
 // Runs until shutdown, max_episodes, or an error (unknown job after job_wait_s, a job whose song or
 // hand cannot be built). Logs progress to stderr.
 Status run_actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown);
+
+// An actor that takes its job from the scheduler (pianola actor --scheduler): asks for an actor
+// lease, runs run_actor on the granted job until the scheduler moves it to another job (a new grant)
+// or revokes the lease, and asks again. Heartbeats come from its LeaseClient's own thread.
+struct LeasedActorOptions {
+  std::string actor_id;
+  int eval_every = 5;      // every Nth episode evaluates (the learner's target F1 needs evaluations)
+  double job_wait_s = 30;  // per grant: how long to wait for the job's JobSpec before asking again
+};
+Status run_leased_actor(Bus& bus, const LeasedActorOptions& options, ShutdownSignal& shutdown);
 
 // splitmix64 of (run seed, job, actor, episode): the seed of one episode's random stream.
 uint64_t episode_seed(uint64_t run_seed, const std::string& job_id, const std::string& actor_id, uint64_t episode);

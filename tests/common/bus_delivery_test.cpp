@@ -1,7 +1,5 @@
 // Delivery guarantees of the bus over real loopback DDS: cross-vendor bulk with every value checked,
 // keep-all under a burst, transient-local late joiners, and malformed samples dropped and counted.
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <condition_variable>
 #include <limits>
@@ -9,6 +7,8 @@
 #include <mutex>
 #include <thread>
 #include <tuple>
+
+#include <gtest/gtest.h>
 
 #include "tests/common/test_bus.h"
 
@@ -64,10 +64,9 @@ std::string pair_name(const ::testing::TestParamInfo<VendorPair>& info) {
   return std::string(testing::vendor_label(std::get<0>(info.param))) + "To" +
          testing::vendor_label(std::get<1>(info.param));
 }
-const auto kAllPairs = ::testing::Values(std::make_tuple(Vendor::kCyclone, Vendor::kCyclone),
-                                         std::make_tuple(Vendor::kFastDds, Vendor::kFastDds),
-                                         std::make_tuple(Vendor::kCyclone, Vendor::kFastDds),
-                                         std::make_tuple(Vendor::kFastDds, Vendor::kCyclone));
+const auto kAllPairs = ::testing::Values(
+    std::make_tuple(Vendor::kCyclone, Vendor::kCyclone), std::make_tuple(Vendor::kFastDds, Vendor::kFastDds),
+    std::make_tuple(Vendor::kCyclone, Vendor::kFastDds), std::make_tuple(Vendor::kFastDds, Vendor::kCyclone));
 
 // Sends `count` transitions as fast as the writer allows and checks every one arrives, equal and in
 // order, through the transitions profile (reliable, bounded keep-all).
@@ -81,7 +80,8 @@ void send_and_check(Vendor wv, Vendor rv, uint32_t count, std::chrono::microseco
   sink.per_sample_delay = reader_delay;
   SubscribeOptions<Transition> so;
   so.qos = qos;
-  auto sub = rbus->subscribe<Transition>(topic, [&](const Transition& t) { sink.on(t); }, so);
+  auto sub = rbus->subscribe<Transition>(
+      topic, [&](const Transition& t) { sink.on(t); }, so);
   ASSERT_TRUE(sub.ok()) << sub.status().message();
   auto pub = wbus->publisher<Transition>(topic, qos);
   ASSERT_TRUE(pub.ok()) << pub.status().message();
@@ -171,6 +171,7 @@ TEST_P(Delivery, MalformedAndForeignSamplesAreCountedNotDelivered) {
   std::vector<Transition> delivered;
   SubscribeOptions<Transition> so;
   so.qos = qos;
+  so.want = [](const Transition& t) { return t.job_id != "job-elsewhere"; };  // quietly skipped
   so.accept = [](const Transition& t) -> Invalid {
     if (t.job_id != "job-a") return "unknown job '" + t.job_id + "'";
     return std::nullopt;
@@ -210,9 +211,13 @@ TEST_P(Delivery, MalformedAndForeignSamplesAreCountedNotDelivered) {
   for (size_t i = 4; i < bad.size(); ++i) ASSERT_TRUE(pub->write(bad[i]).ok());
   ASSERT_TRUE(pub->write(step_transition(200, "job-other")).ok());
   ASSERT_TRUE(pub->write(step_transition(201, "job-other")).ok());
+  for (uint32_t i = 0; i < 3; ++i) ASSERT_TRUE(pub->write(step_transition(300 + i, "job-elsewhere")).ok());
   ASSERT_TRUE(pub->write(step_transition(4)).ok());
 
-  ASSERT_TRUE(wait_until([&] { return sub->stats().delivered.load() + sub->dropped() >= 13; }, std::chrono::seconds(20)));
+  ASSERT_TRUE(
+      wait_until([&] { return sub->stats().delivered.load() + sub->dropped() + sub->stats().skipped.load() >= 16; },
+                 std::chrono::seconds(20)));
+  EXPECT_EQ(sub->stats().skipped.load(), 3u);
   EXPECT_EQ(sub->stats().delivered.load(), 5u);
   EXPECT_EQ(sub->stats().invalid.load(), 6u);
   EXPECT_EQ(sub->stats().rejected.load(), 2u);
@@ -241,8 +246,7 @@ TEST(Bus, BadVendorConfigFileIsAClearError) {
     o.config_file = "/nonexistent/pianola-dds.xml";
     auto bus = Bus::open(o);
     ASSERT_FALSE(bus.ok()) << vendor_name(v);
-    EXPECT_NE(bus.status().message().find("/nonexistent/pianola-dds.xml"), std::string::npos)
-        << bus.status().message();
+    EXPECT_NE(bus.status().message().find("/nonexistent/pianola-dds.xml"), std::string::npos) << bus.status().message();
   }
 }
 

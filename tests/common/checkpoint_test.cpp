@@ -334,7 +334,7 @@ CliRun pianola(std::vector<std::string> args, Vendor v) {
   std::vector<std::string> argv = {"/bin/sh", "-c", "exec \"$0\" \"$@\" 2>&1", PIANOLA_BINARY};
   argv.insert(argv.end(), args.begin(), args.end());
   for (auto& f : dds_flags(v)) argv.push_back(f);
-  auto child = ChildProcess::spawn(argv, {{}, true});
+  auto child = ChildProcess::spawn(argv, {{}, true, {}});
   EXPECT_TRUE(child.ok()) << child.status().message();
   CliRun r;
   if (!child.ok()) return r;

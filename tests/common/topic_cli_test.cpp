@@ -53,7 +53,7 @@ CliRun pianola(std::vector<std::string> args, Vendor v) {
   std::vector<std::string> argv = {PIANOLA_BINARY};
   argv.insert(argv.end(), args.begin(), args.end());
   argv.insert(argv.end(), {"--dds", std::string(vendor_name(v)), "--domain", std::to_string(PIANOLA_TEST_DOMAIN)});
-  auto child = ChildProcess::spawn(argv, {{}, true});
+  auto child = ChildProcess::spawn(argv, {{}, true, {}});
   EXPECT_TRUE(child.ok()) << child.status().message();
   CliRun r;
   r.out = child->read_stdout();

@@ -14,6 +14,7 @@
 #include "common/archive.h"
 #include "common/process.h"
 #include "common/topics.h"
+#include "tests/common/fleet_helpers.h"
 #include "tests/common/test_bus.h"
 
 namespace pianola {
@@ -22,20 +23,9 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-// A small, fast DroQ so the tests train within seconds; the song is the built-in one-note song
-// (24-step episodes), so episodes turn over quickly.
-const char* kSmall = "droq.hidden=32,droq.layers=2,droq.batch_size=32,droq.warmup_steps=200";
-
-std::vector<std::string> dds_flags() { return {"--dds", "cyclone", "--domain", std::to_string(PIANOLA_TEST_DOMAIN)}; }
-
-std::string temp_dir(const std::string& what) {
-  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  fs::path p = fs::temp_directory_path() /
-               ("pianola-" + std::string(info->name()) + "-" + what + "-" + std::to_string(getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
+using testing::dds_flags;
+using testing::temp_dir;
+const char* kSmall = testing::kSmallDroq;
 
 std::string job_name() {
   return std::string("fleet-") + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "-" +
@@ -43,13 +33,7 @@ std::string job_name() {
 }
 
 ChildProcess spawn(std::vector<std::string> args, bool capture = false) {
-  std::vector<std::string> argv = {PIANOLA_BINARY};
-  argv.insert(argv.end(), args.begin(), args.end());
-  const auto d = dds_flags();
-  argv.insert(argv.end(), d.begin(), d.end());
-  auto c = ChildProcess::spawn(argv, {{}, capture});
-  EXPECT_TRUE(c.ok()) << c.status().message();
-  return std::move(c).value();
+  return testing::spawn_pianola(std::move(args), capture);
 }
 
 ChildProcess spawn_learner(const std::string& job, const std::string& out, std::vector<std::string> extra = {}) {
@@ -69,7 +53,7 @@ class Watch {
  public:
   explicit Watch(const std::string& job) : job_(job), bus_(testing::open_bus(Vendor::kCyclone, "watch")) {
     SubscribeOptions<LearnerTelemetry> lo;
-    lo.accept = [this](const LearnerTelemetry& t) -> Invalid { return t.job_id == job_ ? Invalid() : "other"; };
+    lo.want = [this](const LearnerTelemetry& t) { return t.job_id == job_; };
     lsub_ = std::move(bus_->subscribe<LearnerTelemetry>(
                               topics::kLearnerTelemetry,
                               [this](const LearnerTelemetry& t) {
@@ -80,7 +64,7 @@ class Watch {
                               lo)
                           .value());
     SubscribeOptions<ActorTelemetry> ao;
-    ao.accept = [this](const ActorTelemetry& t) -> Invalid { return t.job_id == job_ ? Invalid() : "other"; };
+    ao.want = [this](const ActorTelemetry& t) { return t.job_id == job_; };
     asub_ = std::move(bus_->subscribe<ActorTelemetry>(
                               topics::kActorTelemetry,
                               [this](const ActorTelemetry& t) {
@@ -90,7 +74,7 @@ class Watch {
                               ao)
                           .value());
     SubscribeOptions<PolicyWeights> wo;
-    wo.accept = [this](const PolicyWeights& w) -> Invalid { return w.job_id == job_ ? Invalid() : "other"; };
+    wo.want = [this](const PolicyWeights& w) { return w.job_id == job_; };
     wsub_ = std::move(bus_->subscribe<PolicyWeights>(
                               topics::kWeights,
                               [this](const PolicyWeights& w) {
@@ -270,7 +254,7 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   std::mutex mu;
   std::set<std::string> origins;
   SubscribeOptions<CheckpointManifest> mo;
-  mo.accept = [&](const CheckpointManifest& m) -> Invalid { return m.job_id == job ? Invalid() : "other"; };
+  mo.want = [&](const CheckpointManifest& m) { return m.job_id == job; };
   auto msub = bus->subscribe<CheckpointManifest>(
       topics::kCheckpointManifests,
       [&](const CheckpointManifest& m) {
@@ -299,7 +283,7 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   ASSERT_TRUE(fs::exists(ckpt)) << ckpt;
 
   auto eval =
-      ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", ckpt, "--builtin", "middle_c", "--json"}, {{}, true});
+      ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", ckpt, "--builtin", "middle_c", "--json"}, {{}, true, {}});
   ASSERT_TRUE(eval.ok());
   const std::string e = eval->read_stdout();
   ASSERT_EQ(eval->wait(60s).value_or(-1), 0) << e;
@@ -313,7 +297,7 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   ASSERT_TRUE(bytes.ok());
   const std::string bad = out + "/truncated.pnl";
   ASSERT_TRUE(write_file_atomic(bad, std::span<const uint8_t>(bytes->data(), bytes->size() / 2)).ok());
-  auto eval_bad = ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", bad, "--builtin", "middle_c"}, {{}, true});
+  auto eval_bad = ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", bad, "--builtin", "middle_c"}, {{}, true, {}});
   ASSERT_TRUE(eval_bad.ok());
   eval_bad->read_stdout();
   EXPECT_EQ(eval_bad->wait(60s).value_or(-1), 1);

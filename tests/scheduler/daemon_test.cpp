@@ -3,6 +3,7 @@
 // unparsable songs are rejected by name, leases are granted over DDS, SIGTERM stops it cleanly.
 #include <condition_variable>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <signal.h>
@@ -11,6 +12,7 @@
 
 #include "common/process.h"
 #include "common/topics.h"
+#include "scheduler/client.h"
 #include "tests/common/test_bus.h"
 
 namespace pianola {
@@ -33,7 +35,7 @@ ChildProcess spawn(std::vector<std::string> args, bool capture) {
   argv.insert(argv.end(), args.begin(), args.end());
   for (const char* a : {"--dds", "cyclone", "--domain"}) argv.emplace_back(a);
   argv.push_back(std::to_string(PIANOLA_TEST_DOMAIN));
-  auto c = ChildProcess::spawn(argv, {{}, capture});
+  auto c = ChildProcess::spawn(argv, {{}, capture, {}});
   EXPECT_TRUE(c.ok()) << c.status().message();
   return std::move(c).value();
 }
@@ -121,7 +123,7 @@ TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
   std::condition_variable cv;
   std::optional<LeaseGrant> grant;
   SubscribeOptions<LeaseGrant> so;
-  so.accept = [&](const LeaseGrant& g) -> Invalid { return g.worker_id == worker ? Invalid() : "other"; };
+  so.want = [&](const LeaseGrant& g) { return g.worker_id == worker; };
   auto grants = bus->subscribe<LeaseGrant>(
       topics::kLeaseGrants,
       [&](const LeaseGrant& g) {
@@ -155,6 +157,7 @@ TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
   EXPECT_GT(grant->clip_spec.num_steps, 0u);
   EXPECT_EQ(grant->lease_timeout_s, 30.0);
   EXPECT_NE(grant->seed, 0u);
+  EXPECT_NE(grant->config.find("job.step_budget = "), std::string::npos) << grant->config;
   Outcome leased = run({"status", "--json"});
   EXPECT_NE(leased.out.find("\"worker\":\"" + worker + "\""), std::string::npos) << leased.out;
 
@@ -167,7 +170,7 @@ TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
   Heartbeat hb;
   hb.worker_id = worker;
   hb.role = WorkerRole::kLearner;
-  hb.lease_ids = {grant->lease_id};
+  hb.leases = {LeaseProgress{grant->lease_id, grant->job_id, 1234, 0.25f, 0}};
   hb.host = "localhost";
   ASSERT_TRUE(beats->write(hb).ok());
   JobResult failed;
@@ -193,6 +196,74 @@ TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
   EXPECT_NE(job_status().find("\"state\":\"cancelled\""), std::string::npos) << job_status();
   EXPECT_EQ(run({"retry", grant->job_id}).code, 0);
   EXPECT_NE(job_status().find("\"state\":\"queued\""), std::string::npos) << job_status();
+
+  sched.signal(SIGTERM);
+  EXPECT_EQ(sched.wait(15s).value_or(-1), 0);
+  fs::remove_all(dir);
+}
+
+// The lease protocol with the workers' own client (scheduler::LeaseClient), no MuJoCo: actors are
+// spread over the running jobs, follow them when one ends, and a cancelled job's learner is told
+// to stop by a revocation.
+TEST(SchedulerDaemon, ActorsAreSpreadOverRunningJobsAndMovedWhenOneEndsAndCancelRevokes) {
+  const std::string dir = temp_dir(), db = dir + "/db";
+  ChildProcess sched = spawn({"scheduler", "--db", db, "--lease", "6", "--expire-every", "0.2"}, false);
+  ASSERT_EQ(run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--steps", "1000"}).code, 0);
+  auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test-workers");
+  ASSERT_NE(bus, nullptr);
+  auto client = [&](const std::string& id, WorkerRole role) {
+    scheduler::LeaseClientOptions o;
+    o.worker_id = id + "-" + std::to_string(getpid());
+    o.role = role;
+    o.kinds = {JobKind::kSpecialist};
+    o.host = "test";
+    o.request_every_s = 0.3;
+    auto c = scheduler::LeaseClient::create(*bus, o);
+    EXPECT_TRUE(c.ok()) << c.status().message();
+    return std::move(c).value();
+  };
+  auto timeout = [start = std::chrono::steady_clock::now()] { return std::chrono::steady_clock::now() - start > 30s; };
+  auto l1 = client("learner-1", WorkerRole::kLearner);
+  auto l2 = client("learner-2", WorkerRole::kLearner);
+  auto g1 = l1->acquire(timeout);
+  auto g2 = l2->acquire(timeout);
+  ASSERT_TRUE(g1 && g2) << "no learner grants";
+  ASSERT_NE(g1->job_id, g2->job_id);
+  EXPECT_NE(g1->config.find("job.step_budget = 1000"), std::string::npos) << g1->config;
+
+  std::vector<std::unique_ptr<scheduler::LeaseClient>> actors;
+  std::map<std::string, int> per_job;
+  std::map<std::string, std::string> actor_job;
+  for (int i = 0; i < 3; ++i) {
+    actors.push_back(client("actor-" + std::to_string(i), WorkerRole::kActor));
+    auto g = actors.back()->acquire(timeout);
+    ASSERT_TRUE(g) << "actor " << i << " got no job";
+    EXPECT_EQ(g->role, WorkerRole::kActor);
+    ++per_job[g->job_id];
+    actor_job[actors.back()->options().worker_id] = g->job_id;
+  }
+  // Three actors over two running jobs: 2 + 1 (the scheduler never stacks them on one job).
+  ASSERT_EQ(per_job.size(), 2u);
+  EXPECT_EQ(std::max(per_job[g1->job_id], per_job[g2->job_id]), 2);
+
+  // Learner 1's job ends: its actors are moved to the job still running, by a new grant.
+  ASSERT_TRUE(l1->finish(JobOutcome::kSucceeded, "", 0.9f, 1000, 3).ok());
+  for (auto& a : actors) {
+    if (actor_job[a->options().worker_id] != g1->job_id) continue;
+    ASSERT_TRUE(wait_until([&] { return a->lost(); }, 15000ms)) << "actor on the finished job was not moved";
+    auto moved = a->acquire(timeout);
+    ASSERT_TRUE(moved);
+    EXPECT_EQ(moved->job_id, g2->job_id);
+  }
+  const std::string status = run({"status", "--json"}).out;
+  EXPECT_NE(status.find("\"job_id\":\"" + g1->job_id + "\""), std::string::npos);
+  EXPECT_NE(status.find("\"state\":\"succeeded\""), std::string::npos) << status;
+  EXPECT_NE(status.find("\"actors\":3"), std::string::npos) << "all three actors on the running job: " << status;
+  EXPECT_NE(status.find(l2->options().worker_id), std::string::npos) << "fleet members listed: " << status;
+
+  // Cancelling the running job revokes learner 2's lease at its next heartbeat.
+  EXPECT_EQ(run({"cancel", g2->job_id}).code, 0);
+  EXPECT_TRUE(wait_until([&] { return l2->lost(); }, 15000ms)) << "no revocation after cancel";
 
   sched.signal(SIGTERM);
   EXPECT_EQ(sched.wait(15s).value_or(-1), 0);

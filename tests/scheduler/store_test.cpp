@@ -1,6 +1,7 @@
 // The scheduler's durable store on real SQLite files: schema and migration, idempotent and
 // crash-safe submission, grant order (priority, fairness, kinds, dependencies), exactly-once grants
-// across connections, leases (renew, expiry, failure limits, retry, cancel), and a throughput print.
+// across connections, batches (group commit), leases (renew, expiry, failure limits, retry, cancel),
+// and a throughput print.
 #include "scheduler/store.h"
 
 #include <chrono>
@@ -8,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <signal.h>
 #include <sqlite3.h>
@@ -214,6 +216,135 @@ TEST_F(StoreTest, SubmitMakesOneSpecialistJobPerClip) {
   EXPECT_EQ((*counts)[0].request_id, "r1");
 }
 
+TEST_F(StoreTest, PreparedSubmissionStoresWhatSubmitWould) {
+  Song empty;
+  empty.song_id = "empty";
+  empty.source = "empty.mid";
+  empty.stretch = 1.0;
+  const QueueSubmission q = submission("r1", {make_song("a", 3), empty, make_song("b", 1)});
+  // prepare() needs no Store and no database: the daemon runs it on a thread of its own.
+  const PreparedSubmission p = Store::prepare(q);
+  EXPECT_EQ(p.submission, q);
+  ASSERT_EQ(p.accepted.size(), 2u);
+  EXPECT_EQ(p.accepted[0].song, 0u);
+  EXPECT_EQ(p.accepted[0].clips.size(), 3u);
+  EXPECT_EQ(p.accepted[1].song, 2u);
+  ASSERT_EQ(p.rejected.size(), 1u);
+  EXPECT_EQ(p.rejected[0].source, "empty.mid");
+
+  auto prepared = open_ok(db("prepared.db"));
+  auto direct = open_ok(db("direct.db"));
+  auto rp = prepared->submit(p, 10);
+  auto rd = direct->submit(q, 10);
+  ASSERT_TRUE(rp.ok() && rd.ok());
+  EXPECT_EQ(rp->queue_id, rd->queue_id);
+  EXPECT_EQ(rp->jobs_created, 4u);
+  EXPECT_EQ(rp->songs_accepted, rd->songs_accepted);
+  auto jp = prepared->jobs(), jd = direct->jobs();
+  ASSERT_TRUE(jp.ok() && jd.ok());
+  ASSERT_EQ(jp->size(), jd->size());
+  for (size_t i = 0; i < jp->size(); ++i) {
+    EXPECT_EQ((*jp)[i].job_id, (*jd)[i].job_id);
+    EXPECT_EQ((*jp)[i].song_id, (*jd)[i].song_id);
+    EXPECT_EQ((*jp)[i].clip_start_step, (*jd)[i].clip_start_step);
+    EXPECT_EQ((*jp)[i].clip_num_steps, (*jd)[i].clip_num_steps);
+  }
+  // Idempotent on the request id as well, and validated the same way.
+  auto again = prepared->submit(Store::prepare(q));
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_EQ(prepared->submit(Store::prepare(submission("", {make_song("a", 1)}))).status().code(),
+            ErrorCode::kInvalidArgument);
+}
+
+TEST_F(StoreTest, SubmissionInPartsIsInvisibleUntilItsLastPart) {
+  const QueueSubmission q = submission("r1", {make_song("a", 3), make_song("b", 1), make_song("c", 3)});
+  const PreparedSubmission p = Store::prepare(q);
+  auto s = open_ok(db());
+  auto other = open_ok(db());
+  StagedSubmission progress;
+  std::optional<SubmitResult> done;
+  int parts = 0;
+  while (!done) {
+    auto r = s->submit_part(p, progress, 3, 10);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    ++parts;
+    done = *r;
+    if (done) break;
+    // Committed, yet invisible to every other call until the last part.
+    EXPECT_EQ(progress.jobs_stored, 3u * static_cast<uint32_t>(parts));
+    EXPECT_TRUE(other->queue_counts()->empty());
+    EXPECT_TRUE(other->jobs()->empty());
+    EXPECT_TRUE(other->jobs(progress.queue_id)->empty());
+    EXPECT_EQ(other->job(progress.queue_id + "-0").status().code(), ErrorCode::kNotFound);
+    EXPECT_TRUE(nothing_to_grant(*other));
+    EXPECT_EQ(other->cancel(progress.queue_id).code(), ErrorCode::kNotFound);
+    // A repeat of the request meanwhile is told to wait for the first copy's answer.
+    EXPECT_EQ(other->submit(q).status().code(), ErrorCode::kUnavailable);
+  }
+  EXPECT_EQ(parts, 3);  // 7 jobs in parts of 3
+  EXPECT_EQ(done->jobs_created, 7u);
+  EXPECT_EQ(done->songs_accepted, 3u);
+  EXPECT_FALSE(done->duplicate);
+
+  // The same jobs as one submit() makes, now visible everywhere.
+  auto direct = open_ok(db("direct.db"));
+  ASSERT_TRUE(direct->submit(q, 10).ok());
+  auto jp = other->jobs(), jd = direct->jobs();
+  ASSERT_TRUE(jp.ok() && jd.ok());
+  ASSERT_EQ(jp->size(), 7u);
+  ASSERT_EQ(jd->size(), 7u);
+  for (size_t i = 0; i < 7; ++i) {
+    EXPECT_EQ((*jp)[i].job_id, (*jd)[i].job_id);
+    EXPECT_EQ((*jp)[i].song_id, (*jd)[i].song_id);
+    EXPECT_EQ((*jp)[i].clip_index, (*jd)[i].clip_index);
+    EXPECT_EQ((*jp)[i].clip_start_step, (*jd)[i].clip_start_step);
+  }
+  for (const char* id : {"a", "b", "c"}) EXPECT_TRUE(other->song(done->queue_id, id).ok()) << id;
+  EXPECT_EQ(grant_one(*other).job_id, done->queue_id + "-0");
+  auto again = other->submit(q);
+  ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->duplicate);
+  EXPECT_EQ(again->queue_id, done->queue_id);
+}
+
+TEST_F(StoreTest, DiscardStagedRemovesAnUnfinishedSubmission) {
+  const QueueSubmission q = submission("r1", {make_song("a", 4)});
+  auto s = open_ok(db());
+  ASSERT_TRUE(s->submit(submission("kept", {make_song("k", 2)})).ok());
+  StagedSubmission progress;
+  auto first = s->submit_part(Store::prepare(q), progress, 2);
+  ASSERT_TRUE(first.ok() && !first->has_value());
+  s.reset();  // the process dies between parts
+  auto again = open_ok(db());
+  auto discarded = again->discard_staged();
+  ASSERT_TRUE(discarded.ok()) << discarded.status().message();
+  EXPECT_EQ(*discarded, 1);
+  EXPECT_EQ(*again->discard_staged(), 0);
+  EXPECT_EQ(again->jobs()->size(), 2u);  // the other queue is untouched
+  // The request id is free again: the client's resend makes the queue.
+  auto r = again->submit(q);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_FALSE(r->duplicate);
+  EXPECT_EQ(r->jobs_created, 4u);
+  EXPECT_EQ(again->jobs(r->queue_id)->size(), 4u);
+}
+
+TEST_F(StoreTest, MigratesAVersion1Database) {
+  {
+    auto s = open_ok(db());
+    ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
+  }
+  // What version 1 looked like: no staged column, no version 2 row.
+  raw_exec(db(), "ALTER TABLE queues DROP COLUMN staged; DELETE FROM schema_version WHERE version = 2");
+  auto s = open_ok(db());
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto jobs = s->jobs();
+  ASSERT_TRUE(jobs.ok()) << jobs.status().message();
+  EXPECT_EQ(jobs->size(), 2u);
+  EXPECT_EQ(grant_one(*s).state, kLeased);
+}
+
 TEST_F(StoreTest, SubmitRejectsBadSubmissions) {
   auto s = open_ok(db());
   EXPECT_EQ(s->submit(submission("", {make_song("a", 1)})).status().code(), ErrorCode::kInvalidArgument);
@@ -404,6 +535,82 @@ TEST_F(StoreTest, ConcurrentStoresGrantEachJobOnce) {
   EXPECT_EQ(std::set<std::string>(granted.begin(), granted.end()).size(), static_cast<size_t>(kJobs));
 }
 
+// ---- batches (group commit) --------------------------------------------------------------------
+
+TEST_F(StoreTest, BatchCommitsItsCallsTogether) {
+  auto s = open_ok(db());
+  auto other = open_ok(db());  // a second connection sees only what is committed
+  ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 3)})).ok());
+  std::vector<std::string> granted;
+  const Status st = s->batch([&] {
+    for (int i = 0; i < 2; ++i) {
+      auto g = s->grant("w" + std::to_string(i), {}, 100, 30);
+      if (!g.ok()) return g.status();
+      EXPECT_TRUE(g->has_value());
+      if (g->has_value()) granted.push_back((*g)->job_id);
+    }
+    auto seen = other->jobs();
+    EXPECT_TRUE(seen.ok());
+    for (const auto& j : seen.ok() ? *seen : std::vector<JobRecord>{}) EXPECT_EQ(j.state, kQueued) << j.job_id;
+    return Status::success();
+  });
+  ASSERT_TRUE(st.ok()) << st.message();
+  ASSERT_EQ(granted.size(), 2u);
+  EXPECT_NE(granted[0], granted[1]);  // the second grant saw the first one inside the batch
+  auto after = other->jobs();
+  ASSERT_TRUE(after.ok());
+  int leased = 0;
+  for (const auto& j : *after) leased += j.state == kLeased;
+  EXPECT_EQ(leased, 2);
+}
+
+TEST_F(StoreTest, FailedCallInABatchUndoesOnlyItself) {
+  auto s = open_ok(db());
+  ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
+  const JobRecord a = grant_one(*s);
+  const JobRecord b = grant_one(*s);
+  // finish(kFailed) updates the job, then records the reason; make the second step fail.
+  raw_exec(db(),
+           "CREATE TRIGGER boom BEFORE INSERT ON job_errors WHEN NEW.reason LIKE '%boom%' "
+           "BEGIN SELECT RAISE(ABORT, 'boom refused'); END");
+  Status failed;
+  const Status st = s->batch([&] {
+    failed = s->finish(a.lease_id, JobOutcome::kFailed, "boom");
+    return s->finish(b.lease_id, JobOutcome::kSucceeded, "");
+  });
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_FALSE(failed.ok());
+  EXPECT_NE(failed.message().find("boom refused"), std::string::npos) << failed.message();
+  auto ja = s->job(a.job_id);
+  auto jb = s->job(b.job_id);
+  ASSERT_TRUE(ja.ok() && jb.ok());
+  EXPECT_EQ(ja->state, kLeased);  // the job update of the failed call was undone with it
+  EXPECT_EQ(ja->attempts, 0u);
+  EXPECT_TRUE(ja->errors.empty());
+  EXPECT_EQ(jb->state, kSucceeded);
+}
+
+TEST_F(StoreTest, BatchRollsBackEverythingWhenItsBodyFails) {
+  auto s = open_ok(db());
+  ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
+  Status nested;
+  const Status st = s->batch([&] {
+    auto g = s->grant("w1", {}, 100, 30);
+    EXPECT_TRUE(g.ok() && g->has_value());
+    nested = s->batch([] { return Status::success(); });
+    return internal_error("the caller gave up");
+  });
+  EXPECT_EQ(st.message(), "the caller gave up");
+  EXPECT_EQ(nested.code(), ErrorCode::kInvalidArgument);
+  auto jobs = s->jobs();
+  ASSERT_TRUE(jobs.ok());
+  for (const auto& j : *jobs) EXPECT_EQ(j.state, kQueued) << j.job_id;
+  // The Store is usable again, in and out of batches.
+  EXPECT_TRUE(s->batch([&] { return s->grant("w1", {}, 100, 30).status(); }).ok());
+  EXPECT_EQ(grant_one(*s).state, kLeased);
+  EXPECT_TRUE(nothing_to_grant(*s));
+}
+
 // ---- leases ------------------------------------------------------------------------------------
 
 TEST_F(StoreTest, ExpiredLeaseRequeuesWithCheckpointAndRenewExtends) {
@@ -540,6 +747,27 @@ TEST_F(StoreTest, GrantThroughput) {
     const double grant_s = std::chrono::duration<double>(t2 - t1).count();
     std::printf("[ throughput ] synchronous=%s: submit 2089 jobs %.3f s; %d durable grants in %.3f s = %.0f grants/s\n",
                 name, submit_s, granted, grant_s, granted / grant_s);
+    // The same grants in batches of 64 (group commit: one fsync per batch).
+    ASSERT_TRUE(s->submit(submission("bulk-batched", songs)).ok());
+    int batched = 0;
+    bool more = true;
+    const auto t3 = std::chrono::steady_clock::now();
+    while (more) {
+      const Status st = s->batch([&] {
+        for (int i = 0; i < 64 && more; ++i) {
+          auto g = s->grant("w", {}, 100, 30);
+          if (!g.ok()) return g.status();
+          more = g->has_value();
+          batched += more;
+        }
+        return Status::success();
+      });
+      ASSERT_TRUE(st.ok()) << st.message();
+    }
+    const double batched_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t3).count();
+    EXPECT_EQ(batched, 2089);
+    std::printf("[ throughput ] synchronous=%s: %d durable grants in batches of 64 in %.3f s = %.0f grants/s\n", name,
+                batched, batched_s, batched / batched_s);
   }
 }
 

@@ -1,0 +1,117 @@
+#include "learner/leased.h"
+
+#include <filesystem>
+
+#include "common/archive.h"
+#include "common/checkpoint_transport.h"
+#include "common/log.h"
+#include "common/process.h"
+#include "scheduler/client.h"
+
+namespace pianola::learner {
+
+namespace fs = std::filesystem;
+
+uint64_t ensure_checkpoint(Bus& bus, const std::string& dir, const std::string& job_id, uint64_t version,
+                           double pull_timeout_s) {
+  const std::string who = "learner " + job_id;
+  uint64_t local = 0;
+  if (auto path = latest_checkpoint(dir, job_id); path.ok())
+    local = checkpoint_file_version(fs::path(*path).filename().string()).value_or(0);
+  if (version == 0 || local >= version) return local;
+  log_line(LogLevel::kInfo, who,
+           "the scheduler has checkpoint v" + std::to_string(version) + ", this node " +
+               (local ? "v" + std::to_string(local) : std::string("none")) + ": pulling it over DDS");
+  CheckpointManifest m;
+  auto bytes = pull_checkpoint(bus, job_id, std::nullopt,
+                               std::chrono::milliseconds(static_cast<long long>(pull_timeout_s * 1000)), &m);
+  if (!bytes.ok()) {
+    log_line(LogLevel::kWarn, who,
+             "could not pull checkpoint v" + std::to_string(version) + ": " + bytes.status().message() +
+                 (local ? "; resuming the older local v" + std::to_string(local)
+                        : "; starting from scratch (is a `pianola ckpt serve` running where it was written?)"));
+    return local;
+  }
+  if (m.version <= local) return local;
+  const std::string path = checkpoint_file_path(dir, job_id, m.version);
+  std::error_code ec;
+  fs::create_directories(fs::path(path).parent_path(), ec);
+  if (Status st = write_file_atomic(path, *bytes); !st.ok()) {
+    log_line(LogLevel::kWarn, who, "could not store the pulled checkpoint: " + st.message());
+    return local;
+  }
+  log_line(LogLevel::kInfo, who, "pulled checkpoint v" + std::to_string(m.version) + " from " + m.origin);
+  return m.version;
+}
+
+Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSignal& shutdown) {
+  scheduler::LeaseClientOptions co;
+  co.worker_id = o.learner_id;
+  co.role = WorkerRole::kLearner;
+  co.kinds = {JobKind::kSpecialist};
+  co.host = host_name();
+  auto client = scheduler::LeaseClient::create(bus, co);
+  if (!client.ok()) return client.status();
+  scheduler::LeaseClient& lease = **client;
+  const std::string who = "learner " + o.learner_id;
+  log_line(LogLevel::kInfo, who, "asking the scheduler for specialist jobs");
+  int64_t done_jobs = 0;
+  while (!shutdown.requested() && (o.max_jobs == 0 || done_jobs < o.max_jobs)) {
+    auto grant = lease.acquire([&] { return shutdown.requested(); });
+    if (!grant) break;
+    auto targets = scheduler::job_targets(*grant);
+    if (!targets.ok()) {
+      (void)lease.finish(JobOutcome::kFailed, targets.status().message(), 0, 0, 0);
+      continue;
+    }
+    log_line(LogLevel::kInfo, who,
+             "leased " + grant->job_id + " (lease " + grant->lease_id + ", budget " +
+                 std::to_string(targets->step_budget) + " env steps" +
+                 (grant->resume_checkpoint_version ? ", resuming v" + std::to_string(grant->resume_checkpoint_version)
+                                                   : std::string()) +
+                 ")");
+    const uint64_t have =
+        ensure_checkpoint(bus, o.checkpoint_dir, grant->job_id, grant->resume_checkpoint_version, o.pull_timeout_s);
+    LearnerOptions lo;
+    lo.job_id = grant->job_id;
+    lo.learner_id = o.learner_id;
+    lo.song = grant->song_spec;
+    lo.clip_index = grant->clip_spec.index;
+    lo.seed = grant->seed;
+    lo.checkpoint_dir = o.checkpoint_dir;
+    lo.step_budget = targets->step_budget;
+    lo.target_f1 = targets->target_f1;
+    lo.checkpoint_every_s = o.checkpoint_every_s;
+    lo.publish_every_updates = o.publish_every_updates;
+    lo.max_policy_lag = o.max_policy_lag;
+    lo.keep_checkpoints = o.keep_checkpoints;
+    lo.config = o.config;
+    lo.stop = [&] { return lease.lost(); };
+    lo.on_progress = [&](const LearnerProgress& p) { lease.report(p.env_steps, p.best_eval_f1, p.checkpoint_version); };
+    lease.report(0, 0, have);
+    auto report = run_learner(bus, lo, shutdown);
+    if (lease.lost()) {
+      log_line(LogLevel::kWarn, who, "stopped " + grant->job_id + ": the scheduler revoked its lease");
+      lease.drop();
+      continue;
+    }
+    if (!report.ok()) {
+      log_line(LogLevel::kWarn, who, grant->job_id + " failed: " + report.status().message());
+      (void)lease.finish(JobOutcome::kFailed, report.status().message(), 0, 0, 0);
+      continue;
+    }
+    const auto& r = *report;
+    const float f1 = static_cast<float>(std::max(0.0, r.best_eval_f1));
+    if (r.reached_target || r.env_steps >= lo.step_budget) {
+      ++done_jobs;
+      if (Status st = lease.finish(JobOutcome::kSucceeded, "", f1, r.env_steps, r.checkpoint_version); !st.ok())
+        log_line(LogLevel::kWarn, who, "reporting " + grant->job_id + ": " + st.message());
+      if (o.on_job_done) o.on_job_done(grant->job_id, r);
+    } else {
+      (void)lease.finish(JobOutcome::kReleased, "the learner is stopping", f1, r.env_steps, r.checkpoint_version);
+    }
+  }
+  return Status::success();
+}
+
+}  // namespace pianola::learner
