@@ -8,7 +8,8 @@ cmake --preset default
 cmake --build --preset default -j "$(nproc)"
 cmake --install build/default --prefix build/install
 export PATH="$PWD/build/install/bin:$PATH"
-# Until the scheduler lands (`pianola up`), the main job is one specialist trained by a local fleet:
-# a learner and (cores - 1) actors on loopback DDS, on a built-in song (no files needed). Rerunning
-# resumes from the checkpoints in build/quickstart.
-pianola train --builtin twinkle --steps "${PIANOLA_QUICKSTART_STEPS:-20000}" --out build/quickstart
+# The main job: the whole pipeline on this machine (`pianola up`) -- the scheduler, a checkpoint store,
+# a learner and (cores - 1) actors on loopback DDS, training one specialist per clip of the built-in
+# songs (generated in code, no files needed), with live progress. Ctrl-C stops cleanly; rerunning
+# resumes from the database and checkpoints in build/quickstart.
+pianola up --out build/quickstart --steps "${PIANOLA_QUICKSTART_STEPS:-10000}"
