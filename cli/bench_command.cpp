@@ -18,24 +18,28 @@ int run_bench(int argc, char** argv) {
   if (verb == "fleet") return bench_fleet_main(argc, argv);
   if (verb == "scheduler") return bench_scheduler_main(argc, argv);
   if (verb == "scheduler-workers") return bench_scheduler_workers_main(argc, argv);
+  if (verb == "join") return bench_join_main(argc, argv);
+  if (verb == "join-peer") return bench_join_peer_main(argc, argv);
   if (verb == "learner") {  // needs libtorch: lives in pianola-learner
     const Status st = exec_sibling("pianola-learner", argv);
     std::fprintf(stderr, "pianola bench: %s\n", st.message().c_str());
     return 1;
   }
   std::fprintf(stderr,
-               "usage: pianola bench transport|env|learner|fleet|scheduler [--json] [--help]\n"
+               "usage: pianola bench transport|env|learner|fleet|scheduler|join [--json] [--help]\n"
                "  transport  transitions/s over DDS for every vendor pairing, against ddsperf\n"
                "  env        piano env control steps/s on one core, against raw MuJoCo stepping\n"
                "  learner    DroQ updates/s and FLOP/s, against a large single-thread GEMM\n"
                "  fleet      one learner + N actors end to end: env steps/s, learner idle, inference\n"
                "  scheduler  lease grants/s, grant latency, RSS, DB size for 100..10,000 virtual workers,\n"
-               "             against raw SQLite durable commits/s\n");
+               "             against raw SQLite durable commits/s\n"
+               "  join       join time of N actor processes and the monitor's CPU while watching them,\n"
+               "             against bare DDS discovery of N writers\n");
   return 2;
 }
 
 }  // namespace
 
-Command bench_command() { return {"bench", "benchmarks (transport, env, learner, fleet, scheduler)", &run_bench}; }
+Command bench_command() { return {"bench", "benchmarks (transport, env, learner, fleet, scheduler, join)", &run_bench}; }
 
 }  // namespace pianola

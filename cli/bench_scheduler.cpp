@@ -105,23 +105,6 @@ int64_t mono_ns(Clock::time_point t) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
 }
 
-// User + system CPU seconds a process used so far, from /proc/PID/stat (0 if it cannot be read).
-double process_cpu_s(pid_t pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
-  std::string text;
-  std::getline(f, text);               // one line
-  const auto paren = text.rfind(')');  // the command name may hold spaces
-  if (paren == std::string::npos) return 0;
-  std::istringstream rest(text.substr(paren + 2));
-  std::string field;
-  unsigned long long utime = 0, stime = 0;
-  for (int i = 3; i <= 15 && rest >> field; ++i) {  // fields 14 and 15: utime, stime (clock ticks)
-    if (i == 14) utime = std::strtoull(field.c_str(), nullptr, 10);
-    if (i == 15) stime = std::strtoull(field.c_str(), nullptr, 10);
-  }
-  return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
-}
-
 std::chrono::milliseconds ms(double s) { return std::chrono::milliseconds(static_cast<long long>(s * 1000)); }
 
 // ---- the virtual workers (hidden verb `bench scheduler-workers`) -----------------------------------
@@ -457,15 +440,6 @@ std::vector<Song> synthetic_songs(uint32_t jobs) {
   return songs;
 }
 
-// The scheduler's resident set, kB, from /proc (0 if it cannot be read).
-uint64_t rss_kb(pid_t pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/status");
-  std::string line;
-  while (std::getline(f, line))
-    if (line.rfind("VmRSS:", 0) == 0) return std::strtoull(line.c_str() + 6, nullptr, 10);
-  return 0;
-}
-
 uint64_t db_bytes(const std::string& db) {
   uint64_t total = 0;
   std::error_code ec;
@@ -508,7 +482,7 @@ class RssSampler {
     std::unique_lock lock(mu_);
     while (!stopping_) {
       lock.unlock();
-      const uint64_t kb = rss_kb(pid_);
+      const uint64_t kb = process_rss_kb(pid_);
       lock.lock();
       if (kb > 0) samples_.push_back(kb);
       cv_.wait_for(lock, std::chrono::milliseconds(250), [this] { return stopping_; });
@@ -607,7 +581,7 @@ class Coordinator {
     r.workers = n;
     r.processes = std::min(c_.processes, n);
     const size_t rss_from = rss_.size();
-    r.rss_kb_start = rss_kb(scheduler_.pid());
+    r.rss_kb_start = process_rss_kb(scheduler_.pid());
     const double cpu0 = process_cpu_s(scheduler_.pid());
     const auto t0 = Clock::now();
     const std::string tag = "bench-sched-" + std::to_string(getpid()) + "-n" + std::to_string(n);
@@ -675,7 +649,7 @@ class Coordinator {
     r.workers_cores = static_cast<double>(r.workers_cpu_ms) / 1000.0 / r.seconds;
     const auto [peak, last] = rss_.peak_last(rss_from);
     r.rss_kb_peak = std::max(peak, r.rss_kb_start);
-    r.rss_kb_end = last ? last : rss_kb(scheduler_.pid());
+    r.rss_kb_end = last ? last : process_rss_kb(scheduler_.pid());
     analyse(records, r);
     if (records_csv_) {
       for (const GrantRecord& g : records)
@@ -729,7 +703,7 @@ class Coordinator {
                              " jobs succeeded after " + std::to_string(c_.round_timeout_s) + " s");
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
-    round.rss_kb_end = rss_kb(scheduler_.pid());
+    round.rss_kb_end = process_rss_kb(scheduler_.pid());
     round.db_bytes_end = db_bytes(store_.path());
     return round;
   }

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <sys/types.h>
@@ -50,6 +51,11 @@ std::string host_name();
 
 // Wall-clock time in seconds since the Unix epoch (for timestamps on the wire and on disk).
 double unix_now();
+
+// User + system CPU seconds a process used so far, from /proc/PID/stat (0 if it cannot be read).
+double process_cpu_s(pid_t pid);
+// A process's resident set in kB, from /proc/PID/status (0 if it cannot be read).
+uint64_t process_rss_kb(pid_t pid);
 
 // Path of the running executable (/proc/self/exe).
 std::string self_executable();
