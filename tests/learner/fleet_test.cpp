@@ -236,12 +236,16 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
   clip.clip_index = 7;
   nan.state[3] = std::numeric_limits<float>::quiet_NaN();
   late.step = 5000;  // beyond the clip
-  for (const Transition* t : {&other, &clip, &stale, &nan, &late}) {
+  // Another job's transitions are not this learner's business: skipped quietly (the topic is shared
+  // by every job), never trained on, not counted as dropped. The rest are refused and counted.
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(pub->write(other).ok());
+  for (const Transition* t : {&clip, &stale, &nan, &late}) {
     for (int i = 0; i < 10; ++i, ++bad) ASSERT_TRUE(pub->write(*t).ok());
   }
   EXPECT_TRUE(watch.until([&] { return watch.learner().dropped_samples >= dropped_before + bad; }, 30s))
       << "dropped " << watch.learner().dropped_samples - dropped_before << " of " << bad;
   std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(watch.learner().dropped_samples, dropped_before + bad) << "another job's transitions counted as dropped";
   EXPECT_EQ(watch.learner().replay_size, 300u) << "a refused transition reached the replay buffer";
   stop_and_report(learner);
   fs::remove_all(out);
