@@ -25,7 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr const char* kUsage =
-    "usage: pianola submit FILES|DIR [--builtin NAME]... [--priority N] [--target-f1 X] [--steps S]\n"
+    "usage: pianola submit FILES|DIR [--builtin NAME]... [--kind K] [--priority N] [--target-f1 X] [--steps S]\n"
     "                      [--request-id ID] [--stretch X] [--json] [--timeout S]\n"
     "\n"
     "Sends the songs (MIDI files, every *.mid of a directory, built-in songs) to the scheduler as one\n"
@@ -34,6 +34,7 @@ constexpr const char* kUsage =
 
 const std::vector<FlagSpec> kFlags = {
     {"builtin", true, "a built-in song (repeatable): middle_c, c_major_scale_right, twinkle, ..."},
+    {"kind", true, "job kind: specialist (default), dagger or eval (one job per clip)"},
     {"priority", true, "queue priority, higher first (default 0)"},
     {"target-f1", true, "a job succeeds once an evaluation reaches this F1 (default 0: budget only)"},
     {"steps", true, "env-step budget per job (default 100000)"},
@@ -85,7 +86,15 @@ int run(int argc, char** argv) {
   QueueSubmission sub;
   sub.request_id = args->get_or("request-id", scheduler::random_request_id("sub"));
   sub.client = process_id("submit");
-  sub.kind = JobKind::kSpecialist;
+  const std::string kind = args->get_or("kind", "specialist");
+  if (kind == "specialist")
+    sub.kind = JobKind::kSpecialist;
+  else if (kind == "dagger")
+    sub.kind = JobKind::kDagger;
+  else if (kind == "eval")
+    sub.kind = JobKind::kEval;
+  else
+    return fail(invalid_argument("--kind '" + kind + "': give specialist, dagger or eval"));
   sub.priority = static_cast<int32_t>(*priority);
   sub.target_f1 = static_cast<float>(*target);
   sub.step_budget = static_cast<uint64_t>(*steps);

@@ -270,5 +270,15 @@ TEST(SchedulerDaemon, ActorsAreSpreadOverRunningJobsAndMovedWhenOneEndsAndCancel
   fs::remove_all(dir);
 }
 
+// The scale check at small size (the full-size figures come from the same command as a benchmark):
+// 200 virtual learners in 2 processes lease, heartbeat and finish all 2,089 jobs of a queue against
+// the real daemon over DDS; every job must be granted exactly once and finish, none lost.
+TEST(SchedulerDaemon, ASimulatedFleetOf200FinishesEveryJobOnceAndLosesNone) {
+  Outcome r = run({"bench", "scheduler", "--workers", "200", "--rounds", "1", "--work-ms", "20", "--json"});
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("\"lost\":0,\"duplicated\":0,\"lease_mismatch\":0"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"grants\":2089"), std::string::npos) << r.out;
+}
+
 }  // namespace
 }  // namespace pianola
