@@ -112,6 +112,11 @@ int bench_join_main(int argc, char** argv) {
     }
     if (wait_until([&] { return sub->matched_writers() >= *nactors; }, std::chrono::seconds(60)))
       discovery_s = seconds(Clock::now() - t0);
+    else
+      std::fprintf(stderr,
+                   "pianola bench join: only %d of %lld bare participants discovered within 60 s (the embedded "
+                   "loopback config probes 120 participant indices per host)\n",
+                   sub->matched_writers(), *nactors);
     for (auto& b : bare) b.signal(SIGTERM);
     for (auto& b : bare)
       if (!b.wait(std::chrono::seconds(10))) b.signal(SIGKILL);
@@ -197,13 +202,14 @@ int bench_join_main(int argc, char** argv) {
   cleanup();
 
   const double p50 = joins.empty() ? -1 : joins[joins.size() / 2];
+  const bool met = joined && monitor_cpu >= 0 && monitor_cpu < 0.05;
   const double maxj = joins.empty() ? -1 : joins.back();
   if (args->has("json")) {
     std::printf(
         "{\"actors\":%lld,\"joined\":%zu,\"join_p50_s\":%.3f,\"join_max_s\":%.3f,\"discovery_baseline_s\":%.3f,"
         "\"join_over_discovery\":%.2f,\"monitor_core_fraction\":%.4f,\"monitor_watch_s\":%.1f,\"target_met\":%s}\n",
         *nactors, joins.size(), p50, maxj, discovery_s, discovery_s > 0 ? maxj / discovery_s : -1.0, monitor_cpu,
-        watched, monitor_cpu >= 0 && monitor_cpu < 0.05 ? "true" : "false");
+        watched, met ? "true" : "false");
   } else {
     std::printf("fleet of %lld actor processes (+ scheduler + learner) on domain %u, %lld cores\n", *nactors, bo.domain,
                 cores);
@@ -212,7 +218,7 @@ int bench_join_main(int argc, char** argv) {
     std::printf("  baseline: DDS discovery of %lld bare writers  %.2f s   (join max / baseline %.2f)\n", *nactors,
                 discovery_s, discovery_s > 0 ? maxj / discovery_s : -1.0);
     std::printf("  monitor CPU            %.2f %% of a core over %.0f s (target < 5 %%: %s)\n", 100 * monitor_cpu,
-                watched, monitor_cpu >= 0 && monitor_cpu < 0.05 ? "met" : "NOT met");
+                watched, met ? "met" : (joined ? "NOT met" : "not measured: the fleet did not join"));
   }
   return joined ? 0 : 1;
 }

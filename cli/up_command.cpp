@@ -87,6 +87,13 @@ int run(int argc, char** argv) {
   auto nactors = args->get_int("actors", std::max(1LL, cores - *nlearners), 1, 4096);
   if (!nactors.ok()) return fail(nactors.status());
   if (!(*target >= 0 && *target <= 1)) return fail(invalid_argument("--target-f1 must be in [0, 1]"));
+  // Every child is a DDS participant on this host, and so are `up` itself and a monitor or two.
+  const int participants = static_cast<int>(*nlearners + *nactors) + 2 + 4;
+  if (participants > BusOptions{}.max_participants_per_host)
+    return fail(invalid_argument("--learners + --actors: " + std::to_string(participants) +
+                                 " DDS participants on one host and domain; at most " +
+                                 std::to_string(BusOptions{}.max_participants_per_host) +
+                                 " fit (run more on other hosts, see deploy/CLUSTER.md)"));
   if (!(*lease >= 2)) return fail(invalid_argument("--lease must be at least 2 s"));
 
   // The song set.

@@ -24,9 +24,10 @@ struct BusOptions {
   std::string config_file;
   // Participant name shown by discovery tools, e.g. "learner".
   std::string participant_name = "pianola";
-  // Highest participant index probed on each peer by unicast discovery (processes per host per
-  // domain, minus one).
-  int max_participants_per_host = 32;
+  // Participant indices probed on each peer by unicast discovery: the most pianola processes one
+  // host can run on one domain. 120 is the most RTPS's port mapping allows (a participant's ports
+  // are 7400 + 250 * domain + 10 + 2 * index (+1); past index 119 they would reach the next domain's).
+  int max_participants_per_host = 120;
 };
 
 // Defaults from the environment: PIANOLA_DDS (cyclone|fastdds), PIANOLA_DOMAIN (0..232),
