@@ -28,10 +28,7 @@ constexpr const char* kUsage =
     "for one that keeps dying), until SIGTERM or Ctrl-C stops them all. Children log to --log-dir\n"
     "(default: this process's stderr).\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola agent: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("agent", st); }
 
 int run(int argc, char** argv) {
   const std::vector<FlagSpec> flags = {
@@ -45,12 +42,9 @@ int run(int argc, char** argv) {
       {"config", true, "learners: a file of such settings"},
       {"help", false, "show this help"},
   };
-  auto args = Args::parse(argc, argv, 2, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("agent", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   const long long cores = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
   auto nlearners = args->get_int("learners", 0, 0, 256);
   if (!nlearners.ok()) return fail(nlearners.status());

@@ -19,6 +19,7 @@
 
 #include "actors/music/builtin.h"
 #include "cli/bench.h"
+#include "cli/job_args.h"
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/bus_options.h"
@@ -41,10 +42,7 @@ constexpr const char* kUsage =
     "to see N writers (baseline), and the CPU `pianola monitor` uses while it watches the fleet for S\n"
     "seconds (target < 5 % of a core). Runs on DDS domain 78 unless --domain says otherwise.\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola bench join: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("bench join", st); }
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
@@ -57,12 +55,9 @@ int bench_join_main(int argc, char** argv) {
       {"json", false, "print one JSON object"},
       {"help", false, "show this help"},
   };
-  auto args = Args::parse(argc, argv, 3, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("bench join", argc, argv, 3, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   const long long cores = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
   auto nactors = args->get_int("actors", 2 * cores, 1, 512);
   auto watch_s = args->get_double("watch", 10);

@@ -1,5 +1,6 @@
 #include "cli/job_args.h"
 
+#include <cstdio>
 #include <unistd.h>
 
 #include "actors/music/builtin.h"
@@ -93,5 +94,21 @@ std::string default_job_id(const Song& song, uint32_t clip) {
 }
 
 std::string process_id(const std::string& role) { return role + "@" + host_name() + ":" + std::to_string(getpid()); }
+
+int command_failure(const std::string& who, const Status& st) {
+  std::fprintf(stderr, "pianola %s: %s\n", who.c_str(), st.message().c_str());
+  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
+}
+
+std::variant<Args, int> parse_command(const std::string& who, int argc, char** argv, int first,
+                                      const std::vector<FlagSpec>& flags, const char* usage, bool dds) {
+  auto args = Args::parse(argc, argv, first, flags, dds);
+  if (!args.ok()) return command_failure(who, args.status());
+  if (args->has("help")) {
+    std::printf("%s\n%s", usage, flag_help(flags, dds).c_str());
+    return 0;
+  }
+  return std::move(args).value();
+}
 
 }  // namespace pianola

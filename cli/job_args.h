@@ -1,8 +1,10 @@
-// Flags shared by the commands that start or inspect a specialist job (learner, train, eval).
+// Flags shared by the commands that start or inspect a specialist job (learner, train, eval), and the
+// start and error exit every command shares.
 #pragma once
 
 #include <map>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "common/args.h"
@@ -27,5 +29,15 @@ std::string default_job_id(const Song& song, uint32_t clip);
 
 // "learner@host:pid" style ids.
 std::string process_id(const std::string& role);
+
+// Every command's error exit: prints "pianola WHO: message" to stderr and returns 2 for a usage error
+// (kInvalidArgument), else 1.
+int command_failure(const std::string& who, const Status& st);
+
+// Every command's start: parses argv[first..] against `flags` (and the DDS flags when `dds`); on
+// --help prints `usage` and the flag list. Returns the Args, or the exit code to return at once
+// (0 after --help, 2 for a parse error, already reported).
+std::variant<Args, int> parse_command(const std::string& who, int argc, char** argv, int first,
+                                      const std::vector<FlagSpec>& flags, const char* usage, bool dds = true);
 
 }  // namespace pianola

@@ -29,10 +29,7 @@ constexpr const char* kUsage =
     "\n"
     "--once listens for --wait seconds (default 3) and prints one snapshot (--json: for scripts).\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola monitor: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("monitor", st); }
 
 // Raw, non-echoing keyboard input while the view runs; restored on destruction.
 class RawKeys {
@@ -80,12 +77,9 @@ int run(int argc, char** argv) {
       {"wait", true, "with --once: seconds to listen first (default 3)"},
       {"help", false, "show this help"},
   };
-  auto args = Args::parse(argc, argv, 2, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("monitor", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   auto interval = args->get_double("interval", 1.0);
   auto wait = args->get_double("wait", 3.0);
   for (const Status& st : {interval.status(), wait.status()})

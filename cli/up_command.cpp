@@ -45,10 +45,7 @@ constexpr const char* kUsage =
     "(learners checkpoint and give their jobs back); running it again with the same DIR resumes.\n"
     "Children's logs go to DIR/logs/.\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola up: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("up", st); }
 
 struct Live {
   std::mutex mu;
@@ -70,12 +67,9 @@ int run(int argc, char** argv) {
       {"checkpoint-every", true, "seconds between checkpoints (default 30)"},
       {"help", false, "show this help"},
   };
-  auto args = Args::parse(argc, argv, 2, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("up", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   const long long cores = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
   auto steps = args->get_int("steps", 20000, 1, 1LL << 50);
   auto target = args->get_double("target-f1", 0);
