@@ -32,18 +32,12 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola actor: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("actor", st); }
 
 int run(int argc, char** argv) {
-  auto args = Args::parse(argc, argv, 2, kFlags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(kFlags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("actor", argc, argv, 2, kFlags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   if (args->has("scheduler") == args->has("job")) return fail(invalid_argument("give --job ID or --scheduler"));
   auto every = args->get_int("eval-every", args->has("scheduler") ? 5 : 0, 0, 1000000);
   auto episodes = args->get_int("episodes", 0, 0, 1LL << 40);

@@ -11,6 +11,7 @@
 #include "actors/env/task.h"
 #include "actors/music/builtin.h"
 #include "cli/bench.h"
+#include "cli/job_args.h"
 #include "common/args.h"
 
 namespace pianola {
@@ -38,10 +39,7 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola bench env: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("bench env", st); }
 
 }  // namespace
 

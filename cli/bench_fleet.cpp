@@ -15,6 +15,7 @@
 #include "actors/env/task.h"
 #include "actors/music/builtin.h"
 #include "cli/bench.h"
+#include "cli/job_args.h"
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/process.h"
@@ -33,10 +34,7 @@ constexpr const char* kUsage =
     "Baseline: the same env stepped alone on one core in this run. Targets: learner idle fraction 0\n"
     "(it never waits for data), actor inference <= 0.2 ms per step.\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola bench fleet: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("bench fleet", st); }
 
 // Control steps/s of one env alone, random actions, `seconds` long.
 double single_env_rate(double seconds) {
@@ -70,12 +68,9 @@ int bench_fleet_main(int argc, char** argv) {
       {"json", false, "print one JSON object"},
       {"help", false, "show this help"},
   };
-  auto args = Args::parse(argc, argv, 3, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("bench fleet", argc, argv, 3, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   const long long cores = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
   auto nactors = args->get_int("actors", std::max(1LL, cores - 1), 1, 256);
   auto seconds = args->get_double("seconds", 20);

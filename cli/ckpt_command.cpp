@@ -17,6 +17,7 @@
 #include <unistd.h>
 
 #include "cli/commands.h"
+#include "cli/job_args.h"
 #include "common/archive.h"
 #include "common/args.h"
 #include "common/checkpoint_transport.h"
@@ -52,10 +53,7 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola ckpt: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("ckpt", st); }
 
 int usage_error(const std::string& message) {
   std::fprintf(stderr, "pianola ckpt: %s\n%s", message.c_str(), kUsage);

@@ -4,6 +4,7 @@
 
 #include "actors/env/task.h"
 #include "cli/commands.h"
+#include "cli/job_args.h"
 #include "common/args.h"
 #include "common/json.h"
 
@@ -24,10 +25,7 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola env: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("env", st); }
 
 struct Segment {
   const char* name;

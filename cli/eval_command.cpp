@@ -19,10 +19,7 @@ constexpr const char* kUsage =
     "sustain F1 per clip and averaged. Default clips: the checkpoint's own clip when the song is the one\n"
     "it was trained on, otherwise every clip of the song.\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola eval: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("eval", st); }
 
 struct ClipScore {
   uint32_t clip = 0;

@@ -43,10 +43,7 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
   std::fflush(stdout);
 }
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola learner: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("learner", st); }
 
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
@@ -91,12 +88,9 @@ int learner_command_main(int argc, char** argv) {
       {"scheduler", false, "take jobs from the scheduler (song, clip, budget come with each lease)"},
       {"jobs", true, "with --scheduler: exit after N finished jobs (default 0: until stopped)"},
   });
-  auto args = Args::parse(argc, argv, 2, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("learner", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   if (!args->has("out")) return fail(invalid_argument("--out DIR is required"));
   if (args->has("scheduler")) return run_scheduled(*args);
   auto song = song_from_args(*args);

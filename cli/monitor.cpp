@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "common/json.h"
 
@@ -32,18 +33,12 @@ std::string cut(const std::string& s, size_t n) { return s.size() <= n ? s : s.s
 
 std::string sparkline(const std::deque<float>& values, std::optional<float> lo, std::optional<float> hi) {
   static const char* kBars[] = {"▁", "▂", "▃", "▄", "▅", "▆", "▇", "█"};
-  float a = lo.value_or(0), b = hi.value_or(0);
-  if (!lo || !hi) {
-    bool first = true;
-    for (float v : values) {
-      if (!std::isfinite(v)) continue;
-      if (first || v < a) a = lo.value_or(v);
-      if (first || v > b) b = hi.value_or(v);
-      first = false;
-    }
-    if (lo) a = *lo;
-    if (hi) b = *hi;
-  }
+  // The values' own range, unless the caller fixed an end.
+  float a = std::numeric_limits<float>::infinity(), b = -a;
+  for (float v : values)
+    if (std::isfinite(v)) a = std::min(a, v), b = std::max(b, v);
+  a = lo.value_or(a);
+  b = hi.value_or(b);
   std::string out;
   for (float v : values) {
     if (!std::isfinite(v)) {

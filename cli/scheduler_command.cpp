@@ -26,19 +26,13 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola scheduler: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("scheduler", st); }
 
 int run(int argc, char** argv) {
   ShutdownSignal shutdown;  // before any DDS thread starts
-  auto args = Args::parse(argc, argv, 2, kFlags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(kFlags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("scheduler", argc, argv, 2, kFlags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   scheduler::SchedulerOptions o;
   o.db_path = args->get_or("db", "");
   if (o.db_path.empty()) return fail(invalid_argument("--db PATH is required"));

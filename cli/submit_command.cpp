@@ -45,10 +45,7 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola submit: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("submit", st); }
 
 int run(int argc, char** argv) {
   // Args keeps one value per flag, so the repeatable --builtin is taken out first.

@@ -7,6 +7,7 @@
 
 #include "cli/commands.h"
 #include "cli/dispatch.h"
+#include "cli/job_args.h"
 #include "common/args.h"
 #include "common/bus.h"
 #include "common/json.h"
@@ -38,10 +39,7 @@ const std::vector<FlagSpec> kFlags = {
     {"help", false, "show this help"},
 };
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola topic: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("topic", st); }
 
 Result<std::unique_ptr<Bus>> open_tool_bus(const Args& args) {
   BusOptions bo = args.bus_options();

@@ -33,10 +33,7 @@ constexpr const char* kUsage =
     "learner finishes. Ctrl-C stops cleanly (the learner checkpoints first); running it again with the\n"
     "same --out resumes.\n";
 
-int fail(const Status& st) {
-  std::fprintf(stderr, "pianola train: %s\n", st.message().c_str());
-  return st.code() == ErrorCode::kInvalidArgument ? 2 : 1;
-}
+int fail(const Status& st) { return command_failure("train", st); }
 
 struct Progress {
   std::mutex mu;
@@ -52,12 +49,9 @@ int run(int argc, char** argv) {
       {"actors", true, "actor processes (default: cores - 1, at least 1)"},
       {"eval-every", true, "actor 0 evaluates every Nth episode (default 4)"},
   });
-  auto args = Args::parse(argc, argv, 2, flags, true);
-  if (!args.ok()) return fail(args.status());
-  if (args->has("help")) {
-    std::printf("%s\n%s", kUsage, flag_help(flags, true).c_str());
-    return 0;
-  }
+  auto parsed = parse_command("train", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
   if (!args->has("out")) return fail(invalid_argument("--out DIR is required"));
   auto song = song_from_args(*args);
   if (!song.ok()) return fail(song.status());

@@ -7,6 +7,7 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <set>
 #include <thread>
 #include <type_traits>
 #include <variant>
@@ -272,25 +273,20 @@ class Daemon {
       refuse("rebalancing: " + running.status().message());
       return;
     }
-    std::map<std::string, std::vector<std::string>> by_job;  // running job -> its actors
-    for (const auto& j : *running) by_job[j];
+    const std::set<std::string> is_running(running->begin(), running->end());
     std::vector<std::string> orphans;
-    for (const auto& [worker, slot] : actors_) {
-      if (by_job.count(slot.job_id))
-        by_job[slot.job_id].push_back(worker);
-      else
-        orphans.push_back(worker);
-    }
+    for (const auto& [worker, slot] : actors_)
+      if (!is_running.count(slot.job_id)) orphans.push_back(worker);
     for (const auto& worker : orphans) {
       const std::string old = actors_[worker].job_id;
       actors_.erase(worker);
-      if (!assign_actor(worker, "rebalance", now, old + " is no longer running"))
+      if (!assign_actor(worker, *running, "rebalance", now, old + " is no longer running"))
         revoke(worker, "", old, "job " + old + " is no longer running and no other job needs actors");
     }
-    if (by_job.size() < 2) return;
+    if (running->size() < 2) return;
     // Even out: move the newest actor of the fullest job to the emptiest until they differ by <= 1.
     for (int moves = 0; moves < static_cast<int>(actors_.size()); ++moves) {
-      by_job.clear();
+      std::map<std::string, std::vector<std::string>> by_job;  // running job -> its actors
       for (const auto& j : *running) by_job[j];
       for (const auto& [worker, slot] : actors_)
         if (by_job.count(slot.job_id)) by_job[slot.job_id].push_back(worker);
@@ -314,20 +310,16 @@ class Daemon {
     return out;
   }
 
-  // Points `worker` at the running job with the fewest actors (below the per-job cap). False when
-  // no job can take it.
-  bool assign_actor(const std::string& worker, const std::string& request_id, double now, const std::string& why) {
-    auto running = running_jobs();
-    if (!running.ok()) {
-      refuse("assigning actor " + worker + ": " + running.status().message());
-      return false;
-    }
+  // Points `worker` at the job of `running` (running_jobs()) with the fewest actors (below the per-job
+  // cap). False when no job can take it.
+  bool assign_actor(const std::string& worker, const std::vector<std::string>& running, const std::string& request_id,
+                    double now, const std::string& why) {
     std::map<std::string, uint32_t> count;
-    for (const auto& j : *running) count[j] = 0;
+    for (const auto& j : running) count[j] = 0;
     for (const auto& [w, slot] : actors_)
       if (w != worker && count.count(slot.job_id)) ++count[slot.job_id];
     std::string best;
-    for (const auto& j : *running) {  // submission order breaks ties: older jobs first
+    for (const auto& j : running) {  // submission order breaks ties: older jobs first
       if (options_.max_actors_per_job > 0 && count[j] >= options_.max_actors_per_job) continue;
       if (best.empty() || count[j] < count[best]) best = j;
     }
@@ -468,7 +460,12 @@ class Daemon {
         send_actor_grant(l.worker_id, it->second.job_id, l.request_id, unix_now());
         return;
       }
-      assign_actor(l.worker_id, l.request_id, unix_now(), "");
+      auto running = running_jobs();
+      if (!running.ok()) {
+        refuse("assigning actor " + l.worker_id + ": " + running.status().message());
+        return;
+      }
+      assign_actor(l.worker_id, *running, l.request_id, unix_now(), "");
       return;
     }
     for (uint32_t i = 0; i < l.slots; ++i) {
