@@ -21,12 +21,16 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
     "usage: pianola bench env [--seconds S] [--song NAME] [--hand NAME] [--reward ot|none]\n"
-    "                         [--policy random|smooth] [--no-hand-collisions] [--json]\n"
+    "                         [--policy random|smooth] [--no-hand-collisions] [--broadphase pianola|mujoco]\n"
+    "                         [--json]\n"
     "\n"
     "Steps the piano env with seeded uniform random actions on one core and, alternating with it in\n"
     "rounds, the same model with raw MuJoCo (10 x mj_step per control step, the same controls, no\n"
     "task). Prints env and raw control steps/s, their ratio, and the env's own split between physics\n"
-    "and task work. Targets: task work <= 3 %% of physics, env >= 800 control steps/s.\n";
+    "and task work. Targets: task work <= 3 %% of physics, env >= 800 control steps/s.\n"
+    "The env steps with pianola's contact broadphase and gravity compensation as joint forces\n"
+    "(actors/env/broadphase.h, gravcomp.h; the same contacts as MuJoCo's, bit for bit); the raw loop\n"
+    "is MuJoCo 2.2.2 as is, with the hands' weight held up through xfrc_applied.\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"seconds", true, "total measuring time (default 6)"},
@@ -35,6 +39,7 @@ const std::vector<FlagSpec> kFlags = {
     {"reward", true, "reward variant (default ot)"},
     {"policy", true, "random (uniform actions, worst case) or smooth (low-pass random walk; default random)"},
     {"no-hand-collisions", false, "hands touch only the piano (RoboPianist's disable_hand_collisions)"},
+    {"broadphase", true, "the env's contact broadphase: pianola (default) or mujoco (MuJoCo's own)"},
     {"json", false, "print one JSON object"},
     {"help", false, "show this help"},
 };
@@ -64,6 +69,9 @@ int bench_env_main(int argc, char** argv) {
   env::SceneConfig sc;
   sc.hand = args->get_or("hand", sc.hand);
   sc.hand_collisions = !args->has("no-hand-collisions");
+  auto broadphase = env::parse_broadphase(args->get_or("broadphase", "pianola"));
+  if (!broadphase.ok()) return fail(broadphase.status().with_context("--broadphase"));
+  sc.broadphase = *broadphase;
   const std::string policy = args->get_or("policy", "random");
   if (policy != "random" && policy != "smooth") return fail(invalid_argument("--policy must be random or smooth"));
   auto scene = env::build_scene(sc);
@@ -152,14 +160,22 @@ int bench_env_main(int argc, char** argv) {
   const double raw_rate = static_cast<double>(raw_steps) / raw_s;
   const double task_share = task_s / physics_s;
   const double task_us = 1e6 * task_s / static_cast<double>(p.steps - profile0.steps);
+  // Pairs handed to MuJoCo's near phase per physics step (pianola broadphase only).
+  const env::ContactBroadphase* bp = penv.broadphase();
+  const double candidates = bp && bp->stats().passes
+                                ? static_cast<double>(bp->stats().candidates) / static_cast<double>(bp->stats().passes)
+                                : 0;
+  const std::string bp_name(env::broadphase_name(bp ? env::Broadphase::kPianola : env::Broadphase::kMujoco));
   if (args->has("json")) {
     std::printf(
         "{\"song\":\"%s\",\"hand\":\"%s\",\"reward\":\"%s\",\"policy\":\"%s\",\"hand_collisions\":%s,\"control_steps\":"
         "%ld,\"env_steps_per_s\":%.1f,"
         "\"raw_steps_per_s\":%.1f,\"env_over_raw\":%.4f,\"task_over_physics\":%.4f,\"task_us_per_step\":%.2f,"
+        "\"broadphase\":\"%s\",\"candidate_pairs_per_physics_step\":%.2f,\"broadphase_fallbacks\":%llu,"
         "\"targets\":{\"task_over_physics_max\":0.03,\"env_steps_per_s_min\":800}}\n",
         song_name.c_str(), sc.hand.c_str(), args->get_or("reward", "ot").c_str(), policy.c_str(),
-        sc.hand_collisions ? "true" : "false", env_steps, env_rate, raw_rate, env_rate / raw_rate, task_share, task_us);
+        sc.hand_collisions ? "true" : "false", env_steps, env_rate, raw_rate, env_rate / raw_rate, task_share, task_us,
+        bp_name.c_str(), candidates, static_cast<unsigned long long>(bp ? bp->stats().fallbacks : 0));
   } else {
     std::printf("song %s, hand %s%s, reward %s, %s policy, %ld control steps each, one core\n", song_name.c_str(),
                 sc.hand.c_str(), sc.hand_collisions ? "" : " (no hand-hand collisions)",
@@ -168,6 +184,12 @@ int bench_env_main(int argc, char** argv) {
     std::printf("raw MuJoCo:       %8.1f control steps/s (10 x mj_step, same controls)\n", raw_rate);
     std::printf("env / raw:        %8.3f\n", env_rate / raw_rate);
     std::printf("task / physics:   %8.4f  (%.1f us of task work per step; target <= 0.03)\n", task_share, task_us);
+    if (bp) {
+      std::printf("broadphase:       pianola, %.1f candidate pairs per physics step, %llu fallbacks to MuJoCo's\n",
+                  candidates, static_cast<unsigned long long>(bp->stats().fallbacks));
+    } else {
+      std::printf("broadphase:       mujoco (MuJoCo 2.2.2's own)\n");
+    }
   }
   return 0;
 }

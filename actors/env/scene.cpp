@@ -22,9 +22,9 @@ Result<int> find_id(const mjModel* m, mjtObj type, const std::string& name, cons
   return id;
 }
 
-}  // namespace
-
-Result<std::string> scene_xml(const SceneConfig& config, HandLayout* right, HandLayout* left) {
+// The scene's MJCF; with `pair_pool` > 0, that many placeholder <pair>s are added for
+// ContactBroadphase (they name two key geoms; it rewrites them every physics step).
+Result<std::string> scene_document(const SceneConfig& config, HandLayout* right, HandLayout* left, int pair_pool) {
   const auto spec = find_hand(config.hand);
   if (!spec) {
     std::string names;
@@ -51,7 +51,15 @@ Result<std::string> scene_xml(const SceneConfig& config, HandLayout* right, Hand
   const std::string header = "<option timestep=\"" + num(config.physics_dt) +
                              "\" impratio=\"10\" gravity=\"0 0 -9.81\"/>\n"
                              "<size njmax=\"1000\" nconmax=\"200\"/>\n";
+  for (int i = 0; i < pair_pool; ++i)
+    parts.contact += "<pair geom1=\"piano_key_geom_0\" geom2=\"piano_key_geom_1\"/>\n";
   return assemble_mjcf("pianola_piano_" + spec->name, header, parts);
+}
+
+}  // namespace
+
+Result<std::string> scene_xml(const SceneConfig& config, HandLayout* right, HandLayout* left) {
+  return scene_document(config, right, left, 0);
 }
 
 Result<std::shared_ptr<const Scene>> build_scene(const SceneConfig& config) {
@@ -112,6 +120,20 @@ Result<std::shared_ptr<const Scene>> build_scene(const SceneConfig& config) {
       for (int b : hand.bodies) hand_body[static_cast<size_t>(b)] = true;
     for (int g = 0; g < m->ngeom; ++g)
       if (hand_body[static_cast<size_t>(m->geom_bodyid[g])] && m->geom_contype[g] != 0) mm->geom_conaffinity[g] = 0;
+  }
+  if (config.broadphase == Broadphase::kPianola) {
+    if (auto why = broadphase_unsupported(m)) {
+      scene->broadphase_note = "MuJoCo's own broadphase: " + *why;
+    } else {
+      if (config.pair_pool < 1) return invalid_argument("scene.pair_pool must be >= 1");
+      auto pool_xml = scene_document(config, nullptr, nullptr, config.pair_pool);
+      if (!pool_xml.ok()) return pool_xml.status();
+      auto pool = compile_mjcf(*pool_xml, "the scene with hand '" + config.hand + "' and its pair pool");
+      if (!pool.ok()) return pool.status();
+      // The pool model differs from the scene model only in its pairs; the hand-collision switch
+      // above lives in contype/conaffinity, which ContactBroadphase reads from the scene model.
+      scene->pair_pool = std::move(pool).value();
+    }
   }
   scene->action_dim = static_cast<int>(scene->hands[0].actuators.size() + scene->hands[1].actuators.size()) + 1;
   return std::shared_ptr<const Scene>(std::move(scene));

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "actors/env/broadphase.h"
 #include "actors/env/hands.h"
 #include "actors/env/mjcf.h"
 #include "actors/env/piano.h"
@@ -20,6 +21,10 @@ struct SceneConfig {
   // each other nor themselves (RoboPianist's disable_hand_collisions; about 1/3 of the physics
   // time at rest is hand self-collision tests). The reference task keeps them: default true.
   bool hand_collisions = true;
+  // Contact broadphase (actors/env/broadphase.h): pianola's gives MuJoCo's contacts bit for bit at a
+  // fraction of the cost; mujoco runs mj_step1 as is.
+  Broadphase broadphase = Broadphase::kPianola;
+  int pair_pool = 256;  // candidate pairs one physics step may hand MuJoCo; more falls back to MuJoCo's own
 };
 
 // Indices into the compiled model for one hand.
@@ -40,6 +45,10 @@ struct Scene {
   std::array<double, kPianoKeys> key_max_angle{};
   std::array<HandIndices, 2> hands;  // [0] right, [1] left
   int action_dim = 0;                // both hands' actuators + 1 sustain
+  // The model again with SceneConfig::pair_pool placeholder pairs, for each env's ContactBroadphase;
+  // null with Broadphase::kMujoco or when the model can't use it (broadphase_note says why).
+  ModelPtr pair_pool;
+  std::string broadphase_note;
 
   const mjModel* m() const { return model.get(); }
 };

@@ -49,15 +49,17 @@ PianoEnv::PianoEnv(std::shared_ptr<const Scene> scene, const TaskConfig& config)
   PIANOLA_CHECK(scene_ != nullptr);
   PIANOLA_CHECK(validate(config_).ok(), "TaskConfig must be validated before constructing PianoEnv");
   const mjModel* m = scene_->m();
+  if (scene_->pair_pool) broadphase_ = std::make_unique<ContactBroadphase>(m, scene_->pair_pool.get());
   data_.reset(mj_makeData(m));
   PIANOLA_CHECK(data_ != nullptr);
   obs_dim_ = kGoalDim + kPianoKeys + 1 + 30 +
              static_cast<int>(scene_->hands[0].joint_qpos.size() + scene_->hands[1].joint_qpos.size());
   obs_.assign(static_cast<size_t>(obs_dim_), 0.0f);
-  const double g = std::sqrt(m->opt.gravity[0] * m->opt.gravity[0] + m->opt.gravity[1] * m->opt.gravity[1] +
-                             m->opt.gravity[2] * m->opt.gravity[2]);
-  for (const auto& hand : scene_->hands)
-    for (int b : hand.bodies) gravity_force_.push_back(m->body_mass[b] * g);
+  if (config_.gravity_compensation) {
+    std::vector<int> bodies;
+    for (const auto& hand : scene_->hands) bodies.insert(bodies.end(), hand.bodies.begin(), hand.bodies.end());
+    gravcomp_ = std::make_unique<GravityCompensation>(m, bodies);
+  }
   cost_.reserve(10 * kPianoKeys);
 }
 
@@ -78,14 +80,13 @@ void PianoEnv::reset(std::shared_ptr<const music::NoteTrajectory> trajectory) {
   const mjModel* m = scene_->m();
   mjData* d = data_.get();
   mj_resetData(m, d);
-  if (config_.gravity_compensation) {
-    // Upward force equal to each hand body's weight at its centre of mass (MuJoCo 2.2.2 has no
-    // gravcomp). xfrc_applied persists across steps; mj_resetData clears it, so set it here.
-    size_t i = 0;
-    for (const auto& hand : scene_->hands)
-      for (int b : hand.bodies) d->xfrc_applied[6 * b + 2] = gravity_force_[i++];
+  if (broadphase_) {
+    broadphase_->forward(d);
+  } else {
+    mj_forward(m, d);
   }
-  mj_forward(m, d);
+  // Each hand body's weight held up (MuJoCo 2.2.2 has no gravcomp): joint forces for the next step.
+  if (gravcomp_) gravcomp_->apply(m, d);
   t_ = 0;
   done_ = false;
   sustain_state_ = 0;
@@ -196,8 +197,13 @@ StepResult PianoEnv::step(std::span<const float> action) {
 
   const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < config_.substeps; ++i) {
-    mj_step2(m, d);
-    mj_step1(m, d);
+    if (broadphase_) {
+      broadphase_->step(d);
+    } else {
+      mj_step2(m, d);
+      mj_step1(m, d);
+    }
+    if (gravcomp_) gravcomp_->apply(m, d);
   }
   const auto t1 = std::chrono::steady_clock::now();
   // Key state is refreshed after every substep in the reference, but only the last one is read by

@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "actors/env/assignment.h"
+#include "actors/env/gravcomp.h"
 #include "actors/env/metrics.h"
 #include "actors/env/scene.h"
 #include "actors/music/trajectory.h"
@@ -53,7 +54,7 @@ Result<FingeringReward> parse_reward_variant(const std::string& name);
 struct TaskConfig {
   FingeringReward fingering = FingeringReward::kOptimalTransport;
   int substeps = 10;                     // physics steps per control step (0.05 s / 0.005 s)
-  bool gravity_compensation = true;      // weight of every hand body cancelled through xfrc_applied
+  bool gravity_compensation = true;      // weight of every hand body cancelled (actors/env/gravcomp.h)
   bool wrong_press_termination = false;  // end (terminal) on any key pressed that should not be
   double energy_coef = 5e-3;             // energy penalty per |actuator force| x |actuator velocity|
   double ot_delta = 0.01;                // m: an OT pair within this distance scores 1
@@ -111,6 +112,8 @@ class PianoEnv {
     uint64_t steps = 0;
   };
   const Profile& profile() const { return profile_; }
+  // Null when the scene uses MuJoCo's own broadphase.
+  const ContactBroadphase* broadphase() const { return broadphase_.get(); }
 
   const Scene& scene() const { return *scene_; }
   const mjData* data() const { return data_.get(); }
@@ -125,6 +128,7 @@ class PianoEnv {
 
   std::shared_ptr<const Scene> scene_;
   TaskConfig config_;
+  std::unique_ptr<ContactBroadphase> broadphase_;
   DataPtr data_;
   std::shared_ptr<const music::NoteTrajectory> trajectory_;
   int obs_dim_ = 0;
@@ -134,7 +138,7 @@ class PianoEnv {
   std::bitset<kPianoKeys> activation_;
   std::array<double, kPianoKeys> key_state_{};  // normalized [0, 1]
   std::vector<float> obs_;
-  std::vector<double> gravity_force_;  // per compensated body: m * |g|
+  std::unique_ptr<GravityCompensation> gravcomp_;  // null without gravity compensation
   MetricsAccumulator metrics_;
   RewardTerms episode_terms_;
   AssignmentSolver solver_;

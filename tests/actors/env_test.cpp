@@ -330,6 +330,41 @@ TEST(PianoEnv, GravityCompensationHoldsTheHandsUp) {
   EXPECT_GT(without, 2 * std::abs(with) + 0.002) << "uncompensated hand should sag";
 }
 
+// The one-pass joint forces equal MuJoCo's own mj_applyFT of each body's weight at its centre of
+// mass, in random poses of both hands (all hand bodies compensated, the piano not).
+TEST(PianoEnv, GravityCompensationEqualsApplyingEachBodysWeight) {
+  auto scene = shadow_scene();
+  ASSERT_NE(scene, nullptr);
+  const mjModel* m = scene->m();
+  std::vector<int> bodies;
+  for (const auto& hand : scene->hands) bodies.insert(bodies.end(), hand.bodies.begin(), hand.bodies.end());
+  ASSERT_EQ(bodies.size(), 50u);
+  GravityCompensation gc(m, bodies);
+  DataPtr d(mj_makeData(m));
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> expected(static_cast<size_t>(m->nv));
+  for (int trial = 0; trial < 20; ++trial) {
+    for (int j = 0; j < m->njnt; ++j) {
+      const double lo = m->jnt_range[2 * j], hi = m->jnt_range[2 * j + 1];
+      d->qpos[m->jnt_qposadr[j]] = m->jnt_limited[j] ? lo + (hi - lo) * u(rng) : 0.0;
+    }
+    mj_forward(m, d.get());
+    std::fill(expected.begin(), expected.end(), 0.0);
+    for (int b : bodies) {
+      double force[3] = {0, 0, -m->opt.gravity[2] * m->body_mass[b]}, torque[3] = {0, 0, 0};
+      mj_applyFT(m, d.get(), force, torque, d->xipos + 3 * b, b, expected.data());
+    }
+    gc.apply(m, d.get());
+    double scale = 0;
+    for (double e : expected) scale = std::max(scale, std::abs(e));
+    ASSERT_GT(scale, 0.1);  // the forearm slides alone carry a hand's weight
+    for (int v = 0; v < m->nv; ++v)
+      ASSERT_NEAR(d->qfrc_applied[v], expected[static_cast<size_t>(v)], 1e-12 * scale)
+          << "dof " << v << " trial " << trial;
+  }
+}
+
 // A scripted right hand: forearm_tx puts the index fingertip over C5 (key 51), the index finger
 // hovers curled at 1.2 rad, and presses (index J3 to its 1.5708 limit, wrist flexed 0.15 rad) exactly
 // on the steps the note is due. The key must register as pressed on those steps and no others.
