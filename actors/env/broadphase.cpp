@@ -232,21 +232,27 @@ void ContactBroadphase::prepare(const mjData* d) {
 
   candidates_.clear();
   active_actors_.clear();
+  active_near_actors_.clear();
   active_receivers_.clear();
-  auto test_against = [&](std::vector<int>& active, int i) {
-    const double x = lo_[3 * i + ax];
+  auto entry = [&](int i) {
+    const double* l = &lo_[3 * static_cast<size_t>(i)];
+    const double* h = &hi_[3 * static_cast<size_t>(i)];
+    return Active{h[ax], l[ax1], h[ax1], l[ax2], h[ax2], i};
+  };
+  auto test_against = [&](std::vector<Active>& active, const Active& a) {
+    const int i = a.index;
+    const double x = lo_[3 * static_cast<size_t>(i) + ax];
+    const char* allowed = &allowed_[static_cast<size_t>(i) * n];
     for (size_t k = 0; k < active.size();) {
-      const int j = active[k];
-      if (hi_[3 * j + ax] < x) {  // behind the sweep for good
+      const Active& b = active[k];
+      if (b.hi < x) {  // behind the sweep for good
         active[k] = active.back();
         active.pop_back();
         continue;
       }
       ++k;
-      if (!allowed_[static_cast<size_t>(i) * n + static_cast<size_t>(j)]) continue;
-      if (lo_[3 * i + ax1] > hi_[3 * j + ax1] || lo_[3 * j + ax1] > hi_[3 * i + ax1] ||
-          lo_[3 * i + ax2] > hi_[3 * j + ax2] || lo_[3 * j + ax2] > hi_[3 * i + ax2])
-        continue;
+      if (!allowed[b.index] || a.lo1 > b.hi1 || b.lo1 > a.hi1 || a.lo2 > b.hi2 || b.lo2 > a.hi2) continue;
+      const int j = b.index;
       int g1 = geom_[static_cast<size_t>(i)], g2 = geom_[static_cast<size_t>(j)];
       if (obb_[static_cast<size_t>(i)] && obb_[static_cast<size_t>(j)]) {
         const double t[3] = {d->geom_xpos[3 * g2] - d->geom_xpos[3 * g1],
@@ -271,21 +277,21 @@ void ContactBroadphase::prepare(const mjData* d) {
     if (actor_[i]) continue;
     for (int k = 0; k < 3; ++k) rlo[k] = std::min(rlo[k], lo_[3 * i + k]), rhi[k] = std::max(rhi[k], hi_[3 * i + k]);
   }
-  active_near_actors_.clear();
   for (int i : order_) {
     const size_t u = static_cast<size_t>(i);
+    const Active a = entry(i);
     if (actor_[u]) {
-      test_against(active_actors_, i);
-      active_actors_.push_back(i);
+      test_against(active_actors_, a);
+      active_actors_.push_back(a);
       const bool near = lo_[3 * u] <= rhi[0] && hi_[3 * u] >= rlo[0] && lo_[3 * u + 1] <= rhi[1] &&
                         hi_[3 * u + 1] >= rlo[1] && lo_[3 * u + 2] <= rhi[2] && hi_[3 * u + 2] >= rlo[2];
       if (near) {
-        test_against(active_receivers_, i);
-        active_near_actors_.push_back(i);
+        test_against(active_receivers_, a);
+        active_near_actors_.push_back(a);
       }
     } else {
-      test_against(active_near_actors_, i);
-      active_receivers_.push_back(i);
+      test_against(active_near_actors_, a);
+      active_receivers_.push_back(a);
     }
   }
   std::sort(candidates_.begin(), candidates_.end());

@@ -95,7 +95,13 @@ class ContactBroadphase {
   std::vector<char> obb_;        // the oriented-box test applies (primitive shapes)
   std::vector<double> lo_, hi_;  // n x 3: world box of the current pass
   std::vector<int> order_;       // dense indices by lo_[axis_], kept sorted across passes
-  std::vector<int> active_actors_, active_near_actors_, active_receivers_;
+  // Geoms the sweep has passed whose boxes still reach it: the end along the sweep axis and the
+  // extents along the other two, copied so the inner loop reads one contiguous array.
+  struct Active {
+    double hi, lo1, hi1, lo2, hi2;
+    int index;
+  };
+  std::vector<Active> active_actors_, active_near_actors_, active_receivers_;
   std::vector<uint64_t> candidates_;  // (body1, body2, geom1, geom2) packed, sorted: MuJoCo's order
   bool own_pipeline_ = false;         // contype/conaffinity of model_ restored for a fallback
   Stats stats_;
