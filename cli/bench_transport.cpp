@@ -104,16 +104,18 @@ int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
   if (!pub->wait_for_readers(1, std::chrono::seconds(20)))
     return std::fprintf(stderr, "writer: no reader matched\n"), 1;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the reader's side of the match settle
-  Transition t = make_transition(0);
+  // Bursts of kBurst transitions through write_batch, as an actor hands over the steps it has
+  // collected; the backend may pack a burst into fewer messages (ddsperf packs its writes too).
+  constexpr int kBurst = 64;
+  std::vector<Transition> burst(kBurst, make_transition(0));
   uint64_t written = 0;
   const auto start = Clock::now();
   const auto end = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   while (Clock::now() < end) {
-    for (int i = 0; i < 64; ++i) {
-      stamp(t, static_cast<uint32_t>(written));
-      if (Status st = pub->write(t); !st.ok()) return std::fprintf(stderr, "writer: %s\n", st.message().c_str()), 1;
-      ++written;
-    }
+    for (int i = 0; i < kBurst; ++i) stamp(burst[i], static_cast<uint32_t>(written + i));
+    if (Status st = pub->write_batch(burst); !st.ok())
+      return std::fprintf(stderr, "writer: %s\n", st.message().c_str()), 1;
+    written += kBurst;
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   // Keep the writer alive until the reader has drained (reliable: unacked samples need us).

@@ -14,6 +14,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include <array>
+#include <atomic>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -21,6 +22,7 @@
 #include "common/backend.h"
 #include "common/dds_config.h"
 #include "common/fastdds_codec.h"
+#include "common/log.h"
 
 namespace pianola::detail {
 namespace {
@@ -100,27 +102,60 @@ const std::array<TypeOps, static_cast<size_t>(TypeId::kCount)> kOps = {{
 #undef PIANOLA_OPS
 }};
 
-class FastWriter final : public RawWriter {
+// Start-of-stream handshake with newly matched readers. A Cyclone DDS 0.10 reader takes the first
+// HEARTBEAT it processes from a non-Cyclone writer as the start of its session: every sequence
+// number up to that heartbeat's last one that it has not received by then is treated as old history
+// and skipped for good (and acknowledged, so the writer drops it). A Fast DDS writer sends its first
+// heartbeat at match time, which the reader ignores if it has not yet discovered the writer, and the
+// next one only at its period, which a flat-out synchronous writer delays further; a burst written
+// in between loses whatever the reader's socket dropped (hundreds of samples seen under load). So
+// after a reader matches, the next write waits until every matched reliable reader has acknowledged
+// it: a reader acknowledges only after it has processed a heartbeat, and from then on it repairs
+// every gap instead of skipping it. Only volatile keep-all streams (transitions, control) need this;
+// transient-local readers catch up on the writer's history instead, and keep-last may drop anyway.
+class FastWriter final : public RawWriter, public fd::DataWriterListener {
  public:
-  FastWriter(fd::Publisher* pub, fd::DataWriter* w, const TypeOps& ops, bool keep_all)
-      : pub_(pub), w_(w), ops_(ops), keep_all_(keep_all) {}
-  ~FastWriter() override { pub_->delete_datawriter(w_); }
-  Status write(const void* plain) override {
-    if (ops_.write(w_, plain)) return Status::success();
-    if (keep_all_) return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
-    return internal_error("Fast DDS DataWriter::write failed");
+  FastWriter(fd::Publisher* pub, const TypeOps& ops, const QosSpec& qos)
+      : pub_(pub),
+        ops_(ops),
+        keep_all_(qos.keep_all),
+        handshake_(qos.reliable && qos.keep_all && !qos.transient_local),
+        max_blocking_(qos.max_blocking_s) {}
+  ~FastWriter() override {
+    if (w_ != nullptr) pub_->delete_datawriter(w_);
+  }
+  void attach(fd::DataWriter* w) { w_ = w; }
+  Status write(const void* plain, bool /*more*/) override {  // synchronous: each write is sent now
+    // Taken before the write: a reader that matches during it is confirmed by the next one.
+    const bool confirm = handshake_ && new_reader_.exchange(false, std::memory_order_acq_rel);
+    if (!ops_.write(w_, plain)) {
+      if (confirm) new_reader_.store(true, std::memory_order_release);
+      if (keep_all_) return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
+      return internal_error("Fast DDS DataWriter::write failed");
+    }
+    // The sample is written either way; a reader that does not answer in time is left to the usual
+    // back-pressure (a keep-all history fills and blocks), and the write is not reported failed.
+    if (confirm && w_->wait_for_acknowledgments(max_blocking_) != ReturnCode_t::RETCODE_OK)
+      log_line(LogLevel::kWarn, "bus", "a newly matched reader did not acknowledge within max_blocking_time");
+    return Status::success();
   }
   int matched_readers() const override {
     fd::PublicationMatchedStatus st;
     if (w_->get_publication_matched_status(st) != ReturnCode_t::RETCODE_OK) return 0;
     return st.current_count;
   }
+  void on_publication_matched(fd::DataWriter*, const fd::PublicationMatchedStatus& info) override {
+    if (info.current_count_change > 0) new_reader_.store(true, std::memory_order_release);
+  }
 
  private:
   fd::Publisher* pub_;
-  fd::DataWriter* w_;
+  fd::DataWriter* w_ = nullptr;
   const TypeOps& ops_;
-  bool keep_all_;
+  const bool keep_all_;
+  const bool handshake_;  // volatile reliable keep-all: confirm newly matched readers
+  const eprosima::fastrtps::Duration_t max_blocking_;
+  std::atomic<bool> new_reader_{false};
 };
 
 class FastReader final : public RawReader, public fd::DataReaderListener {
@@ -204,9 +239,11 @@ class FastBackend final : public Backend, public fd::DomainParticipantListener {
     apply_common(qos, wq);
     wq.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(qos.heartbeat_period_s);
     wq.publish_mode().kind = fd::SYNCHRONOUS_PUBLISH_MODE;
-    fd::DataWriter* w = publisher_->create_datawriter(*t, wq, nullptr, fd::StatusMask::none());
+    auto writer = std::make_unique<FastWriter>(publisher_, ops, qos);
+    fd::DataWriter* w = publisher_->create_datawriter(*t, wq, writer.get(), fd::StatusMask::publication_matched());
     if (w == nullptr) return internal_error("Fast DDS could not create a writer on " + topic + " (inconsistent QoS?)");
-    return std::unique_ptr<RawWriter>(std::make_unique<FastWriter>(publisher_, w, ops, qos.keep_all));
+    writer->attach(w);
+    return std::unique_ptr<RawWriter>(std::move(writer));
   }
 
   Result<std::unique_ptr<RawReader>> create_reader(TypeId type, const std::string& topic, const QosSpec& qos,

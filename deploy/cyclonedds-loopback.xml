@@ -23,7 +23,11 @@
       </Peers>
     </Discovery>
     <Internal>
-      <SocketReceiveBufferSize min="default"/>
+      <SocketReceiveBufferSize min="default" max="4MB"/>
+      <!-- Pack consecutive writes into one message of up to MaxMessageSize (what ddsperf does).
+           pianola's writers flush after every write except inside Publisher::write_batch, so a
+           single write is still sent at once. -->
+      <WriteBatch>true</WriteBatch>
       <Watermarks>
         <WhcHigh>2MB</WhcHigh>
       </Watermarks>

@@ -110,10 +110,9 @@ TEST_P(Delivery, ThousandsOfTransitionsArriveExactlyAndInOrder) {
 TEST_P(Delivery, KeepAllLosesNothingUnderABurstToASlowReader) {
   // The reader is slower than the writer (50 us per sample): a keep-last history would overflow and
   // drop; keep-all with bounded resources must push back on the writer instead.
-  if (std::get<0>(GetParam()) == Vendor::kFastDds && std::get<1>(GetParam()) == Vendor::kCyclone)
-    GTEST_SKIP() << "KNOWN BUG (issue 2 note): a Fast DDS keep-all writer pushing back against a slow Cyclone "
-                    "reader lost ~700 of 10,000 samples (3 gaps) when the machine was loaded; passes when run "
-                    "alone. Cause not found yet; the transitions path must not use this pairing until it is.";
+  // Fast DDS -> Cyclone once lost hundreds of samples here when the machine was loaded: the Cyclone
+  // reader skipped what it was missing when it processed its first heartbeat from the writer. The
+  // Fast DDS writer now waits for a newly matched reader's acknowledgement (fastdds_backend.cpp).
   send_and_check(std::get<0>(GetParam()), std::get<1>(GetParam()), 10000, std::chrono::microseconds(50));
 }
 
