@@ -121,8 +121,11 @@ TEST(LeaseFleet, SchedulerKilledWhileAJobRunsLosesNothingAndGrantsNothingTwice) 
   ChildProcess sched = spawn_scheduler(db, logs + "sched1.log", "8");
   ChildProcess learner = spawn_learner(dir + "/ckpt", logs + "learner.log");
   ChildProcess actor = spawn({"actor", "--scheduler", "--actor-id", "a1"}, false, logs + "actor.log");
-  // A budget that the learner cannot spend during the outage (about 400 env steps/s here).
-  ASSERT_EQ(submit({"--steps", "8000"}), 0);
+  // A budget that the learner cannot spend before the scheduler is back (700-800 env steps/s with one
+  // actor here, up to twice that on a faster machine; the outage is 10 s). A job that finishes while
+  // the scheduler is down loses its result message: its lease then expires and the job is granted
+  // again and succeeds at once from its final checkpoint (nothing lost, but a second lease).
+  ASSERT_EQ(submit({"--steps", "30000"}), 0);
   const std::string job = "q000001-0";
 
   // The job runs and its progress reaches the scheduler through heartbeats.
@@ -161,7 +164,7 @@ TEST(LeaseFleet, SchedulerKilledWhileAJobRunsLosesNothingAndGrantsNothingTwice) 
       << done << read_text(logs + "sched2.log");
   EXPECT_EQ(job_u64(done, "leases"), 1u) << "granted twice: " << done;
   EXPECT_EQ(job_u64(done, "expirations"), 0u) << done;
-  EXPECT_GE(job_u64(done, "env_steps"), 8000u) << done;
+  EXPECT_GE(job_u64(done, "env_steps"), 30000u) << done;
   if (job_u64(done, "leases") != 1) ADD_FAILURE() << read_text(logs + "sched2.log") << read_text(logs + "learner.log");
   EXPECT_GT(job_u64(done, "checkpoint_version"), 0u) << done;
   const std::string log2 = read_text(logs + "sched2.log");
