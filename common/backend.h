@@ -55,9 +55,8 @@ class Backend {
   virtual Vendor vendor() const = 0;
   virtual Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic,
                                                            const QosSpec& qos) = 0;
-  virtual Result<std::unique_ptr<RawReader>> create_reader(TypeId type, const std::string& topic,
-                                                           const QosSpec& qos, RawSampleFn on_sample,
-                                                           RejectFn on_reject) = 0;
+  virtual Result<std::unique_ptr<RawReader>> create_reader(TypeId type, const std::string& topic, const QosSpec& qos,
+                                                           RawSampleFn on_sample, RejectFn on_reject) = 0;
   virtual std::vector<EndpointInfo> discovered_endpoints() = 0;
   virtual std::string participant_guid() const = 0;
 };

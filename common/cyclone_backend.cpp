@@ -1,11 +1,11 @@
 // Cyclone DDS (C API) backend of the bus.
-#include <dds/dds.h>
-
 #include <array>
 #include <atomic>
 #include <cstdio>
 #include <mutex>
 #include <string>
+
+#include <dds/dds.h>
 
 #include "common/backend.h"
 #include "common/cyclone_codec.h"
@@ -173,8 +173,8 @@ class CycloneBackend final : public Backend {
     if (d > 0) {
       domain_ = d;
     } else if (d != DDS_RETCODE_PRECONDITION_NOT_MET) {
-      return dds_error("dds_create_domain", d).with_context(
-          o.config_file.empty() ? std::string("embedded loopback config") : "config " + o.config_file);
+      return dds_error("dds_create_domain", d)
+          .with_context(o.config_file.empty() ? std::string("embedded loopback config") : "config " + o.config_file);
     }
     Qos pq;
     dds_qset_entity_name(pq.q, o.participant_name.c_str());
@@ -185,8 +185,7 @@ class CycloneBackend final : public Backend {
 
   Vendor vendor() const override { return Vendor::kCyclone; }
 
-  Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic,
-                                                   const QosSpec& qos) override {
+  Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic, const QosSpec& qos) override {
     const TypeOps& ops = kOps[static_cast<size_t>(type)];
     auto t = make_topic(ops, topic);
     if (!t.ok()) return t.status();

@@ -1,4 +1,10 @@
 // Fast DDS 2.9 (C++ API) backend of the bus.
+#include <array>
+#include <atomic>
+#include <map>
+#include <mutex>
+#include <sstream>
+
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -12,12 +18,6 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
-
-#include <array>
-#include <atomic>
-#include <map>
-#include <mutex>
-#include <sstream>
 
 #include "common/backend.h"
 #include "common/dds_config.h"
@@ -221,17 +221,18 @@ class FastBackend final : public Backend, public fd::DomainParticipantListener {
     }
     pq.name(o.participant_name);
     participant_ = factory->create_participant(o.domain, pq, this, fd::StatusMask::none());
-    if (participant_ == nullptr) return internal_error("Fast DDS could not create a participant on domain " + std::to_string(o.domain));
+    if (participant_ == nullptr)
+      return internal_error("Fast DDS could not create a participant on domain " + std::to_string(o.domain));
     publisher_ = participant_->create_publisher(fd::PUBLISHER_QOS_DEFAULT);
     subscriber_ = participant_->create_subscriber(fd::SUBSCRIBER_QOS_DEFAULT);
-    if (publisher_ == nullptr || subscriber_ == nullptr) return internal_error("Fast DDS could not create a publisher/subscriber");
+    if (publisher_ == nullptr || subscriber_ == nullptr)
+      return internal_error("Fast DDS could not create a publisher/subscriber");
     return Status::success();
   }
 
   Vendor vendor() const override { return Vendor::kFastDds; }
 
-  Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic,
-                                                   const QosSpec& qos) override {
+  Result<std::unique_ptr<RawWriter>> create_writer(TypeId type, const std::string& topic, const QosSpec& qos) override {
     const TypeOps& ops = kOps[static_cast<size_t>(type)];
     auto t = make_topic(type, topic);
     if (!t.ok()) return t.status();
