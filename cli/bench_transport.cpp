@@ -5,6 +5,8 @@
 // `bench transport-peer`), so the figures include what a real actor -> learner link pays:
 // conversion to wire types, serialization, loopback UDP, deserialization, validation.
 #include <atomic>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -20,6 +22,7 @@
 #include "common/dds_config.h"
 #include "common/json.h"
 #include "common/process.h"
+#include "common/shutdown.h"
 
 namespace pianola {
 namespace {
@@ -118,13 +121,17 @@ int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
     written += kBurst;
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-  // Keep the writer alive until the reader has drained (reliable: unacked samples need us).
-  std::this_thread::sleep_for(std::chrono::seconds(6));
+  // Keep the writer alive until every sample is acknowledged (reliable: unacked samples need us),
+  // then a little longer for the reader to hand the last ones to its callback.
+  if (!pub->wait_for_acks(std::chrono::seconds(60)))
+    std::fprintf(stderr, "writer: not all samples acknowledged in 60 s\n");
+  std::this_thread::sleep_for(std::chrono::seconds(1));
   std::printf("{\"written\":%llu,\"seconds\":%.6f}\n", static_cast<unsigned long long>(written), elapsed);
   return 0;
 }
 
 int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
+  ShutdownSignal stop;  // before the bus starts its threads
   auto bus = Bus::open(bo);
   if (!bus.ok()) return std::fprintf(stderr, "%s\n", bus.status().message().c_str()), 1;
   std::mutex mu;
@@ -147,14 +154,16 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
       },
       so);
   if (!sub.ok()) return std::fprintf(stderr, "%s\n", sub.status().message().c_str()), 1;
-  // Done when data stopped for 5 s after it started, or the run is long over.
+  // Done on SIGTERM (sent once the writer has exited, which it does when every sample is
+  // acknowledged), when data stopped for 20 s after it started (longer than any repair stall seen),
+  // or when the run is long over.
   const auto give_up =
-      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds + 30));
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds + 80));
   for (;;) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    const bool stopping = stop.wait_for(std::chrono::milliseconds(100));
     std::lock_guard lock(mu);
     const auto now = Clock::now();
-    if (received > 0 && now - last > std::chrono::seconds(5)) break;
+    if (stopping || (received > 0 && now - last > std::chrono::seconds(20))) break;
     if (now > give_up) break;
   }
   std::lock_guard lock(mu);
@@ -206,9 +215,10 @@ PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor re
   auto writer = peer("writer", writer_vendor);
   if (!writer.ok()) return r.error = writer.status().message(), r;
   const std::string wout = writer->read_stdout();
+  const auto wrc = writer->wait(std::chrono::seconds(120));
+  reader->signal(SIGTERM);  // the writer is gone: every sample it wrote was acknowledged (or it said not)
   const std::string rout = reader->read_stdout();
-  const auto wrc = writer->wait(std::chrono::seconds(60));
-  const auto rrc = reader->wait(std::chrono::seconds(60));
+  const auto rrc = reader->wait(std::chrono::seconds(120));
   if (wrc != 0 || rrc != 0) {
     r.error = "peer failed (writer exit " + std::to_string(wrc.value_or(-1)) + ", reader exit " +
               std::to_string(rrc.value_or(-1)) + ")";

@@ -41,6 +41,8 @@ class RawWriter {
   // unset sends everything held back, and so does a write that fails.
   virtual Status write(const void* plain, bool more) = 0;
   virtual int matched_readers() const = 0;
+  // Waits until every matched reliable reader has acknowledged everything written; false on timeout.
+  virtual bool wait_for_acks(double timeout_s) = 0;
 };
 
 class RawReader {

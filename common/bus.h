@@ -54,6 +54,11 @@ class Publisher {
     return Status::success();
   }
   int matched_readers() const { return raw_ ? raw_->matched_readers() : 0; }
+  // Waits until every matched reliable reader has acknowledged every sample written so far (so a
+  // writer that exits after it loses nothing); false if that took longer than `timeout`.
+  bool wait_for_acks(std::chrono::milliseconds timeout) {
+    return raw_ != nullptr && raw_->wait_for_acks(static_cast<double>(timeout.count()) / 1000.0);
+  }
   // Waits (sleeping between checks of the vendor's match status) until at least n readers matched.
   bool wait_for_readers(int n, std::chrono::milliseconds timeout) const;
   explicit operator bool() const { return raw_ != nullptr; }

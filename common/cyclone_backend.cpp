@@ -108,6 +108,9 @@ class CycloneWriter final : public RawWriter {
   CycloneWriter(dds_entity_t writer, const TypeOps& ops) : writer_(writer), ops_(ops) {}
   ~CycloneWriter() override { dds_delete(writer_); }
   Status write(const void* plain, bool more) override { return ops_.write(writer_, plain, more); }
+  bool wait_for_acks(double timeout_s) override {
+    return dds_wait_for_acks(writer_, static_cast<dds_duration_t>(timeout_s * 1e9)) == DDS_RETCODE_OK;
+  }
   int matched_readers() const override {
     dds_publication_matched_status_t st{};
     if (dds_get_publication_matched_status(writer_, &st) < 0) return 0;

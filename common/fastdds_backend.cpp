@@ -139,6 +139,9 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
       log_line(LogLevel::kWarn, "bus", "a newly matched reader did not acknowledge within max_blocking_time");
     return Status::success();
   }
+  bool wait_for_acks(double timeout_s) override {
+    return w_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(timeout_s)) == ReturnCode_t::RETCODE_OK;
+  }
   int matched_readers() const override {
     fd::PublicationMatchedStatus st;
     if (w_->get_publication_matched_status(st) != ReturnCode_t::RETCODE_OK) return 0;

@@ -12,41 +12,33 @@ namespace pianola::fastdds {
 
 template <class T>
 struct Wire;
-#define PIANOLA_FASTDDS_WIRE(T)                   \
-  template <>                                     \
-  struct Wire<T> {                                \
-    using type = ::pianola::wire::T;              \
+#define PIANOLA_FASTDDS_WIRE(T)                    \
+  template <>                                      \
+  struct Wire<T> {                                 \
+    using type = ::pianola::wire::T;               \
     using pubsub = ::pianola::wire::T##PubSubType; \
   };
 PIANOLA_MESSAGE_TYPES(PIANOLA_FASTDDS_WIRE)
 #undef PIANOLA_FASTDDS_WIRE
 
-#define PIANOLA_FASTDDS_PROTO(T)                          \
-  void to_wire(const T& p, ::pianola::wire::T& w);        \
+#define PIANOLA_FASTDDS_PROTO(T)                   \
+  void to_wire(const T& p, ::pianola::wire::T& w); \
   void from_wire(const ::pianola::wire::T& w, T& p);
 PIANOLA_MESSAGE_TYPES(PIANOLA_FASTDDS_PROTO)
 #undef PIANOLA_FASTDDS_PROTO
 
 template <class P>
-  requires std::is_arithmetic_v<P> || std::is_same_v<P, std::string>
-void to_wire(const P& p, P& w) {
-  w = p;
-}
+requires std::is_arithmetic_v<P> || std::is_same_v<P, std::string>
+void to_wire(const P& p, P& w) { w = p; }
 template <class P>
-  requires std::is_arithmetic_v<P> || std::is_same_v<P, std::string>
-void from_wire(const P& w, P& p) {
-  p = w;
-}
+requires std::is_arithmetic_v<P> || std::is_same_v<P, std::string>
+void from_wire(const P& w, P& p) { p = w; }
 template <class E, class W>
-  requires std::is_enum_v<E> && std::is_enum_v<W>
-void to_wire(const E& p, W& w) {
-  w = static_cast<W>(p);
-}
+requires std::is_enum_v<E> && std::is_enum_v<W>
+void to_wire(const E& p, W& w) { w = static_cast<W>(p); }
 template <class W, class E>
-  requires std::is_enum_v<E> && std::is_enum_v<W>
-void from_wire(const W& w, E& p) {
-  p = static_cast<E>(w);
-}
+requires std::is_enum_v<E> && std::is_enum_v<W>
+void from_wire(const W& w, E& p) { p = static_cast<E>(w); }
 template <class P, class W>
 void to_wire(const std::vector<P>& p, std::vector<W>& w) {
   if constexpr (std::is_same_v<P, W>) {

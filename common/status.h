@@ -17,12 +17,12 @@ namespace pianola {
 
 enum class ErrorCode {
   kOk = 0,
-  kInvalidArgument,   // bad flag, bad config field, malformed input file
-  kNotFound,          // missing file, unknown topic or job
-  kUnavailable,       // a DDS peer or service is not there (yet)
-  kTimeout,           // waited and gave up
-  kCorrupt,           // data failed a hash or structural check
-  kInternal,          // a vendor call failed for a reason we cannot name better
+  kInvalidArgument,  // bad flag, bad config field, malformed input file
+  kNotFound,         // missing file, unknown topic or job
+  kUnavailable,      // a DDS peer or service is not there (yet)
+  kTimeout,          // waited and gave up
+  kCorrupt,          // data failed a hash or structural check
+  kInternal,         // a vendor call failed for a reason we cannot name better
 };
 
 class [[nodiscard]] Status {
@@ -56,7 +56,7 @@ inline Status internal_error(std::string m) { return {ErrorCode::kInternal, std:
 template <class T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : value_(std::move(value)) {}         // NOLINT: implicit by design
   Result(Status status) : status_(std::move(status)) {  // NOLINT: implicit by design
     if (status_.ok()) status_ = internal_error("Result constructed from an ok Status without a value");
   }
@@ -77,22 +77,21 @@ class [[nodiscard]] Result {
 };
 
 [[noreturn]] inline void check_failed(const char* expr, const char* file, int line, const char* msg) {
-  std::fprintf(stderr, "pianola: internal check failed: %s at %s:%d%s%s\n", expr, file, line,
-               msg[0] ? ": " : "", msg);
+  std::fprintf(stderr, "pianola: internal check failed: %s at %s:%d%s%s\n", expr, file, line, msg[0] ? ": " : "", msg);
   std::abort();
 }
 
 }  // namespace pianola
 
 // Always-on assertion for bugs (never for bad input).
-#define PIANOLA_CHECK(expr, ...)                                                         \
-  do {                                                                                   \
-    if (!(expr)) ::pianola::check_failed(#expr, __FILE__, __LINE__, "" __VA_ARGS__);      \
+#define PIANOLA_CHECK(expr, ...)                                                     \
+  do {                                                                               \
+    if (!(expr)) ::pianola::check_failed(#expr, __FILE__, __LINE__, "" __VA_ARGS__); \
   } while (0)
 
 // Early return of a failed Status.
-#define PIANOLA_RETURN_IF_ERROR(expr)          \
-  do {                                         \
-    ::pianola::Status _st = (expr);            \
-    if (!_st.ok()) return _st;                 \
+#define PIANOLA_RETURN_IF_ERROR(expr) \
+  do {                                \
+    ::pianola::Status _st = (expr);   \
+    if (!_st.ok()) return _st;        \
   } while (0)
