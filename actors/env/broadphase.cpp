@@ -168,24 +168,8 @@ ContactBroadphase::ContactBroadphase(const mjModel* plain, const mjModel* pool) 
   hi_.resize(3 * n);
   order_.resize(n);
   for (size_t i = 0; i < n; ++i) order_[i] = static_cast<int>(i);
-  // Twice the convex solver's tolerance and more: a pair this close is always tested.
+  // Ten times the convex solver's tolerance plus 10 um: a pair this close is always tested.
   slack_ = 1e-5 + 10 * m->opt.mpr_tolerance;
-
-  // Sweep along the axis of largest spread of the collidable geoms at the reference pose.
-  DataPtr d(mj_makeData(m));
-  PIANOLA_CHECK(d != nullptr);
-  mj_kinematics(m, d.get());
-  double best = -1;
-  for (int axis = 0; axis < 3; ++axis) {
-    double sum = 0, sum2 = 0;
-    for (int g : geom_) {
-      const double x = d->geom_xpos[3 * g + axis];
-      sum += x, sum2 += x * x;
-    }
-    const double var =
-        n ? sum2 / static_cast<double>(n) - (sum / static_cast<double>(n)) * (sum / static_cast<double>(n)) : 0;
-    if (var > best) best = var, axis_ = axis;
-  }
   own_pipeline_ = true;
   use_own_pipeline(false);
 }
@@ -199,6 +183,22 @@ void ContactBroadphase::use_own_pipeline(bool own) {
   }
 }
 
+void ContactBroadphase::choose_axis(const mjData* d) {
+  // The axis along which the collidable geoms' centres spread most in the first pass's pose (an
+  // env's reset pose: the keyboard's length for the piano scene); it stays for good.
+  const double n = static_cast<double>(geom_.size());
+  double best = -1;
+  for (int axis = 0; axis < 3; ++axis) {
+    double sum = 0, sum2 = 0;
+    for (int g : geom_) {
+      const double x = d->geom_xpos[3 * g + axis];
+      sum += x, sum2 += x * x;
+    }
+    const double var = sum2 / n - (sum / n) * (sum / n);
+    if (var > best) best = var, axis_ = axis;
+  }
+}
+
 void ContactBroadphase::prepare(const mjData* d) {
   const mjModel* m = plain_;
   ++stats_.passes;
@@ -207,6 +207,7 @@ void ContactBroadphase::prepare(const mjData* d) {
     return;
   }
   const size_t n = geom_.size();
+  if (axis_ < 0) choose_axis(d);
   for (size_t i = 0; i < n; ++i) {
     const int g = geom_[i];
     double h[3];

@@ -78,13 +78,14 @@ class ContactBroadphase {
   void step1(mjData* d);
   // Finds the candidate pairs at d's current geom poses and writes them into the pool.
   void prepare(const mjData* d);
+  void choose_axis(const mjData* d);
   void write_pair(int slot, int g1, int g2);
   void use_own_pipeline(bool own);
 
   const mjModel* plain_;
   ModelPtr model_;
   int capacity_ = 0;
-  int axis_ = 1;  // sweep axis (the one along which geom centres spread most at qpos0)
+  int axis_ = -1;  // sweep axis, chosen by the first pass (choose_axis)
   double slack_ = 0;
 
   // Collidable geoms, densely indexed.
