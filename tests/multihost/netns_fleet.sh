@@ -32,7 +32,9 @@ PIANOLA=${1:?usage: netns_fleet.sh PATH/TO/pianola}
 TEMPLATE="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)/deploy/cyclonedds-multihost.xml.in"
 
 # --- settings -------------------------------------------------------------------------------------
-BUDGET=6000         # the job's env-step budget
+BUDGET=12000        # the job's env-step budget: it must outlast the cut plus a lease or two (at
+                    # ~600 env steps/s a job of 6000 ended 5 s after a cut at 2800, before the
+                    # scheduler could notice the silence)
 CUT_AT_STEPS=1500   # cut actor2 once the job has this many env steps
 LEASE_S=5           # scheduler lease; actors heartbeat every lease/3
 DOMAIN=68           # each run is isolated by its namespaces anyway; 61..67 are the gtest binaries'
@@ -361,6 +363,9 @@ while [ "$(date +%s)" -lt "$deadline" ]; do
     T_SILENT=$(now)
   fi
   if poll && [ -z "$T_ONE" ] && [ "$ACTORS" -eq 1 ]; then T_ONE=$(now); fi
+  if [ -z "$T_ONE" ] && [ "$STATE" = succeeded ]; then
+    show; fail "the job finished $(elapsed "$T_CUT" "$(now)") s after the cut, before the silence was seen; raise BUDGET"
+  fi
   [ -n "$T_SILENT" ] && [ -n "$T_ONE" ] && break
   sleep 0.5
 done
