@@ -1,5 +1,6 @@
 // `pianola bench transport`: transitions/s and MB/s over loopback DDS for every vendor pairing, with
-// Cyclone's own `ddsperf` measured in the same run at the same payload size as the baseline.
+// Cyclone's own `ddsperf` measured in the same run at the same payload size as the baseline: one
+// sample is one TransitionBatch of the actors' default size, so ddsperf sends samples of its size.
 //
 // Each measurement runs a writer and a reader as separate processes (this binary, hidden verb
 // `bench transport-peer`), so the figures include what a real actor -> learner link pays:
@@ -30,17 +31,19 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
-    "usage: pianola bench transport [--seconds S] [--json] [--paths cc,ff,cf,fc] [--domain N]\n"
+    "usage: pianola bench transport [--seconds S] [--json] [--paths cc,ff,cf,fc] [--batch N] [--domain N]\n"
     "\n"
     "Measures transitions/s and MB/s for Cyclone->Cyclone (cc), Fast DDS->Fast DDS (ff) and both mixed\n"
     "directions (cf: Cyclone writer, Fast DDS reader; fc: the reverse), each writer and reader a\n"
-    "separate process on loopback, every sample checked. Baseline: Cyclone's ddsperf pub/sub at the\n"
-    "same payload size, in the same run.\n";
+    "separate process on loopback, every transition checked. Transitions travel as an actor sends\n"
+    "them, in TransitionBatch samples of N steps. Baseline: Cyclone's ddsperf pub/sub with samples of\n"
+    "the same size as one batch, in the same run.\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"seconds", true, "measurement time per path (default 4)"},
     {"json", false, "print one JSON object"},
     {"paths", true, "comma-separated subset of cc,ff,cf,fc (default all)"},
+    {"batch", true, "transitions per sample, 1..64 (default 32, what an actor sends)"},
     {"help", false, "show this help"},
 };
 
@@ -83,9 +86,17 @@ bool check_transition(const Transition& t) {
          t.reward == static_cast<float>(s % 100) * 0.01f && t.state[8] == 8e-3f && t.job_id == "bench-job";
 }
 
-size_t transition_wire_bytes() {
-  const Transition t = make_transition(0);
-  return detail::serialized_size(TypeId::kTransition, &t);
+TransitionBatch make_batch(int n) {
+  TransitionBatch b;
+  b.job_id = "bench-job";
+  b.actor_id = "bench-actor";
+  b.transitions.assign(static_cast<size_t>(n), make_transition(0));
+  return b;
+}
+
+size_t batch_wire_bytes(int n) {
+  const TransitionBatch b = make_batch(n);
+  return detail::serialized_size(TypeId::kTransitionBatch, &b);
 }
 
 // What sending the full observation pair and the action as floats would cost.
@@ -99,26 +110,23 @@ double number_after(const std::string& text, const std::string& key) {
 
 // ---- peers ---------------------------------------------------------------------------------------
 
-int run_writer(const BusOptions& bo, const std::string& topic, double seconds) {
+int run_writer(const BusOptions& bo, const std::string& topic, double seconds, int batch) {
   auto bus = Bus::open(bo);
   if (!bus.ok()) return std::fprintf(stderr, "%s\n", bus.status().message().c_str()), 1;
-  auto pub = (*bus)->publisher<Transition>(topic, qos_spec(QosProfile::kTransitions));
+  auto pub = (*bus)->publisher<TransitionBatch>(topic, qos_spec(QosProfile::kTransitions));
   if (!pub.ok()) return std::fprintf(stderr, "%s\n", pub.status().message().c_str()), 1;
   if (!pub->wait_for_readers(1, std::chrono::seconds(20)))
     return std::fprintf(stderr, "writer: no reader matched\n"), 1;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // let the reader's side of the match settle
-  // Bursts of kBurst transitions through write_batch, as an actor hands over the steps it has
-  // collected; the backend may pack a burst into fewer messages (ddsperf packs its writes too).
-  constexpr int kBurst = 64;
-  std::vector<Transition> burst(kBurst, make_transition(0));
+  // One batch of consecutive steps per write, as an actor sends them.
+  TransitionBatch b = make_batch(batch);
   uint64_t written = 0;
   const auto start = Clock::now();
   const auto end = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   while (Clock::now() < end) {
-    for (int i = 0; i < kBurst; ++i) stamp(burst[i], static_cast<uint32_t>(written + i));
-    if (Status st = pub->write_batch(burst); !st.ok())
-      return std::fprintf(stderr, "writer: %s\n", st.message().c_str()), 1;
-    written += kBurst;
+    for (int i = 0; i < batch; ++i) stamp(b.transitions[static_cast<size_t>(i)], static_cast<uint32_t>(written + i));
+    if (Status st = pub->write(b); !st.ok()) return std::fprintf(stderr, "writer: %s\n", st.message().c_str()), 1;
+    written += static_cast<uint64_t>(batch);
   }
   const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
   // Keep the writer alive until every sample is acknowledged (reliable: unacked samples need us),
@@ -138,19 +146,26 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
   uint64_t received = 0, bad = 0, out_of_order = 0;
   int64_t last_step = -1;
   Clock::time_point first{}, last{};
-  SubscribeOptions<Transition> so;
+  SubscribeOptions<TransitionBatch> so;
   so.qos = qos_spec(QosProfile::kTransitions);
-  auto sub = (*bus)->subscribe<Transition>(
+  auto sub = (*bus)->subscribe<TransitionBatch>(
       topic,
-      [&](const Transition& t) {
+      [&](const TransitionBatch& b) {
         const auto now = Clock::now();
         std::lock_guard lock(mu);
         if (received == 0) first = now;
         last = now;
-        ++received;
-        if (!check_transition(t)) ++bad;
-        if (static_cast<int64_t>(t.step) != last_step + 1) ++out_of_order;
-        last_step = t.step;
+        for (const Transition& t : b.transitions) {
+          ++received;
+          if (!check_transition(t)) ++bad;
+          if (static_cast<int64_t>(t.step) != last_step + 1) {
+            if (out_of_order == 0)
+              std::fprintf(stderr, "reader: step %u after %lld (%llu received)\n", t.step,
+                           static_cast<long long>(last_step), static_cast<unsigned long long>(received));
+            ++out_of_order;
+          }
+          last_step = t.step;
+        }
       },
       so);
   if (!sub.ok()) return std::fprintf(stderr, "%s\n", sub.status().message().c_str()), 1;
@@ -175,15 +190,18 @@ int run_reader(const BusOptions& bo, const std::string& topic, double seconds) {
 }
 
 int run_peer(int argc, char** argv) {
-  auto args = Args::parse(argc, argv, 3, {{"role", true, ""}, {"topic", true, ""}, {"seconds", true, ""}}, true);
+  auto args = Args::parse(argc, argv, 3,
+                          {{"role", true, ""}, {"topic", true, ""}, {"seconds", true, ""}, {"batch", true, ""}}, true);
   if (!args.ok()) return std::fprintf(stderr, "%s\n", args.status().message().c_str()), 2;
   auto seconds = args->get_double("seconds", 4);
   if (!seconds.ok()) return 2;
+  auto batch = args->get_int("batch", kDefaultTransitionBatch, 1, kMaxTransitionBatch);
+  if (!batch.ok()) return 2;
   const std::string role = args->get_or("role", "");
   const std::string topic = args->get_or("topic", "bench/transitions");
   BusOptions bo = args->bus_options();
   bo.participant_name = "bench-" + role;
-  if (role == "writer") return run_writer(bo, topic, *seconds);
+  if (role == "writer") return run_writer(bo, topic, *seconds, static_cast<int>(*batch));
   if (role == "reader") return run_reader(bo, topic, *seconds);
   return 2;
 }
@@ -194,12 +212,12 @@ struct PathResult {
   std::string name;
   bool ok = false;
   std::string error;
-  double per_s = 0, mb_per_s = 0;
+  double per_s = 0, mb_per_s = 0;  // transitions (ddsperf: samples) per second
   uint64_t received = 0, written = 0, bad = 0, out_of_order = 0;
 };
 
 PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor reader_vendor, uint32_t domain,
-                        double seconds, size_t wire_bytes) {
+                        double seconds, int batch, size_t batch_bytes) {
   PathResult r;
   r.name = name;
   const std::string exe = self_executable();
@@ -207,7 +225,7 @@ PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor re
   auto peer = [&](const char* role, Vendor v) {
     return ChildProcess::spawn(
         {exe, "bench", "transport-peer", "--role", role, "--topic", topic, "--seconds", std::to_string(seconds),
-         "--dds", std::string(vendor_name(v)), "--domain", std::to_string(domain)},
+         "--batch", std::to_string(batch), "--dds", std::string(vendor_name(v)), "--domain", std::to_string(domain)},
         {{}, true, {}});
   };
   auto reader = peer("reader", reader_vendor);
@@ -230,7 +248,7 @@ PathResult measure_path(const std::string& name, Vendor writer_vendor, Vendor re
   r.out_of_order = static_cast<uint64_t>(number_after(rout, "out_of_order"));
   const double span = number_after(rout, "seconds");
   r.per_s = span > 0 ? static_cast<double>(r.received) / span : 0;
-  r.mb_per_s = r.per_s * static_cast<double>(wire_bytes) / 1e6;
+  r.mb_per_s = r.per_s / batch * static_cast<double>(batch_bytes) / 1e6;
   r.ok = r.received == r.written && r.bad == 0 && r.out_of_order == 0;
   if (!r.ok)
     r.error = "lost or damaged samples: wrote " + std::to_string(r.written) + ", got " + std::to_string(r.received) +
@@ -289,14 +307,22 @@ int run_bench_transport(int argc, char** argv) {
   const std::string paths = args->get_or("paths", "cc,ff,cf,fc");
   const uint32_t domain = args->bus_options().domain;
   const bool json = args->has("json");
-  const size_t wire_bytes = transition_wire_bytes();
+  auto batch_arg = args->get_int("batch", kDefaultTransitionBatch, 1, kMaxTransitionBatch);
+  if (!batch_arg.ok())
+    return std::fprintf(stderr, "pianola bench transport: %s\n", batch_arg.status().message().c_str()), 2;
+  const int batch = static_cast<int>(*batch_arg);
+  const size_t batch_bytes = batch_wire_bytes(batch);
+  // Per transition: the batch's bytes shared out (its ids and sequence headers included).
+  const double wire_bytes = static_cast<double>(batch_bytes) / batch;
 
   if (!json)
-    std::printf("payload: %zu bytes per transition on the wire (CDR), %zu as full obs+next_obs+action floats\n",
-                wire_bytes, kNaiveTransitionBytes);
-  const PathResult base = measure_ddsperf(domain, *seconds, wire_bytes);
+    std::printf(
+        "payload: %d transitions per sample, %zu bytes on the wire (CDR), %.0f per transition; %zu as full "
+        "obs+next_obs+action floats\n",
+        batch, batch_bytes, wire_bytes, kNaiveTransitionBytes);
+  const PathResult base = measure_ddsperf(domain, *seconds, batch_bytes);
   if (!json)
-    std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", "ddsperf (baseline)", base.per_s, base.mb_per_s,
+    std::printf("%-26s %12.0f samples/s %9.1f MB/s  %s\n", "ddsperf (baseline)", base.per_s, base.mb_per_s,
                 base.ok ? "" : base.error.c_str());
   struct Spec {
     const char* code;
@@ -311,36 +337,39 @@ int run_bench_transport(int argc, char** argv) {
   std::map<std::string, double> rate;
   for (const auto& s : specs) {
     if (paths.find(s.code) == std::string::npos) continue;
-    PathResult pr = measure_path(s.code, s.w, s.r, domain, *seconds, wire_bytes);
+    PathResult pr = measure_path(s.code, s.w, s.r, domain, *seconds, batch, batch_bytes);
     pr.name = s.label;
     rate[s.code] = pr.per_s;
     if (!json)
-      std::printf("%-26s %12.0f /s %9.1f MB/s  %s\n", s.label, pr.per_s, pr.mb_per_s, pr.ok ? "" : pr.error.c_str());
+      std::printf("%-26s %12.0f samples/s %9.1f MB/s  %10.0f transitions/s %s\n", s.label, pr.per_s / batch,
+                  pr.mb_per_s, pr.per_s, pr.ok ? "" : pr.error.c_str());
     results.push_back(pr);
   }
   const double cc = rate.count("cc") ? rate["cc"] : 0;
-  const double ratio_cc = base.per_s > 0 ? cc / base.per_s : 0;
-  const double bytes_ratio = static_cast<double>(wire_bytes) / static_cast<double>(kNaiveTransitionBytes);
+  // Samples against samples of the same size.
+  const double ratio_cc = base.per_s > 0 ? cc / batch / base.per_s : 0;
+  const double bytes_ratio = wire_bytes / static_cast<double>(kNaiveTransitionBytes);
   bool all_ok = base.ok;
   for (const auto& pr : results) all_ok = all_ok && pr.ok;
   if (json) {
     std::printf(
-        "{\"payload_bytes\":%zu,\"naive_bytes\":%zu,\"bytes_ratio\":%.4f,\"baseline\":{\"name\":\"ddsperf\",\"per_s\":%"
-        ".1f,\"mb_per_s\":%.2f,\"ok\":%s},\"paths\":[",
-        wire_bytes, kNaiveTransitionBytes, bytes_ratio, base.per_s, base.mb_per_s, base.ok ? "true" : "false");
+        "{\"batch\":%d,\"sample_bytes\":%zu,\"payload_bytes\":%.1f,\"naive_bytes\":%zu,\"bytes_ratio\":%.4f,"
+        "\"baseline\":{\"name\":\"ddsperf\",\"samples_per_s\":%.1f,\"mb_per_s\":%.2f,\"ok\":%s},\"paths\":[",
+        batch, batch_bytes, wire_bytes, kNaiveTransitionBytes, bytes_ratio, base.per_s, base.mb_per_s,
+        base.ok ? "true" : "false");
     for (size_t i = 0; i < results.size(); ++i) {
       const auto& pr = results[i];
       std::printf(
-          "%s{\"name\":%s,\"per_s\":%.1f,\"mb_per_s\":%.2f,\"written\":%llu,\"received\":%llu,\"ok\":%s,\"ratio_to_"
-          "ddsperf\":%.3f,\"ratio_to_cyclone\":%.3f%s}",
-          i ? "," : "", json_quote(pr.name).c_str(), pr.per_s, pr.mb_per_s, static_cast<unsigned long long>(pr.written),
-          static_cast<unsigned long long>(pr.received), pr.ok ? "true" : "false",
-          base.per_s > 0 ? pr.per_s / base.per_s : 0, cc > 0 ? pr.per_s / cc : 0,
+          "%s{\"name\":%s,\"per_s\":%.1f,\"samples_per_s\":%.1f,\"mb_per_s\":%.2f,\"written\":%llu,"
+          "\"received\":%llu,\"ok\":%s,\"ratio_to_ddsperf\":%.3f,\"ratio_to_cyclone\":%.3f%s}",
+          i ? "," : "", json_quote(pr.name).c_str(), pr.per_s, pr.per_s / batch, pr.mb_per_s,
+          static_cast<unsigned long long>(pr.written), static_cast<unsigned long long>(pr.received),
+          pr.ok ? "true" : "false", base.per_s > 0 ? pr.per_s / batch / base.per_s : 0, cc > 0 ? pr.per_s / cc : 0,
           pr.ok ? "" : (",\"error\":" + json_quote(pr.error)).c_str());
     }
     std::printf("],\"ratio_cyclone_to_ddsperf\":%.3f}\n", ratio_cc);
   } else {
-    std::printf("\ncyclone / ddsperf: %.2f (target >= 0.80)\n", ratio_cc);
+    std::printf("\ncyclone / ddsperf (samples/s): %.2f (target >= 0.80)\n", ratio_cc);
     for (const char* code : {"ff", "cf", "fc"})
       if (rate.count(code) && cc > 0) std::printf("%s / cyclone: %.2f (target >= 0.50)\n", code, rate[code] / cc);
     std::printf("bytes per transition / naive: %.3f (target <= 0.25)\n", bytes_ratio);

@@ -63,6 +63,33 @@ class Backend {
   virtual std::string participant_guid() const = 0;
 };
 
+// A decode target reused from sample to sample on this thread, so that its vectors keep their
+// capacity (a 32-step TransitionBatch has 96 float vectors). A decode nested in a callback on the
+// same thread (a local delivery of the same type, made while handling a sample) gets a fresh one.
+template <class T>
+class ReusedSample {
+ public:
+  ReusedSample() : nested_(busy()) { busy() = true; }
+  ~ReusedSample() {
+    if (!nested_) busy() = false;
+  }
+  ReusedSample(const ReusedSample&) = delete;
+  ReusedSample& operator=(const ReusedSample&) = delete;
+  T& get() { return nested_ ? fresh_ : reused(); }
+
+ private:
+  static bool& busy() {
+    thread_local bool b = false;
+    return b;
+  }
+  static T& reused() {
+    thread_local T t;
+    return t;
+  }
+  const bool nested_;
+  T fresh_{};
+};
+
 Result<std::unique_ptr<Backend>> make_cyclone_backend(const BusOptions& options);
 Result<std::unique_ptr<Backend>> make_fastdds_backend(const BusOptions& options);
 

@@ -120,7 +120,7 @@ class Bus {
   Result<Publisher<T>> publisher(std::string_view topic, std::optional<QosSpec> qos = std::nullopt) {
     auto spec = resolve(topic, TypeTraits<T>::kId, qos);
     if (!spec.ok()) return spec.status();
-    auto raw = backend_->create_writer(TypeTraits<T>::kId, std::string(topic), *spec);
+    auto raw = backend_->create_writer(TypeTraits<T>::kId, std::string(topic), writer_qos(*spec));
     if (!raw.ok()) return raw.status();
     return Publisher<T>(std::move(raw).value());
   }
@@ -137,6 +137,7 @@ class Bus {
     detail::RawSampleFn raw_fn = [stats, on_sample = std::move(on_sample), want = std::move(options.want),
                                   accept = std::move(options.accept)](const void* p) -> Invalid {
       const T& sample = *static_cast<const T*>(p);
+      if (is_stream_probe(sample)) return std::nullopt;
       if (auto why = validate(sample)) {
         stats->invalid.fetch_add(1, std::memory_order_relaxed);
         return why;

@@ -82,7 +82,8 @@ void drain_impl(dds_entity_t reader, const RawSampleFn& fn, const RejectFn& reje
   constexpr int kBatch = 64;
   void* samples[kBatch];
   dds_sample_info_t infos[kBatch];
-  T plain;
+  ReusedSample<T> reused;
+  T& plain = reused.get();
   for (;;) {
     samples[0] = nullptr;
     const dds_return_t n = dds_take(reader, samples, infos, kBatch, kBatch);

@@ -1,9 +1,11 @@
 // Fast DDS 2.9 (C++ API) backend of the bus.
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <map>
 #include <mutex>
 #include <sstream>
+#include <type_traits>
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -54,28 +56,37 @@ void apply_common(const QosSpec& s, Q& q) {
   q.resource_limits().max_instances = limit(s.max_instances);
   q.resource_limits().max_samples_per_instance = limit(s.max_samples_per_instance);
   q.resource_limits().allocated_samples = s.max_samples > 0 ? std::min(100, s.max_samples) : 100;
+  // A writer's list of changes per matched reader grows by one element per write past
+  // allocated_samples, copying the whole list each time: a keep-all window of a few thousand
+  // unacknowledged samples then costs more than sending them. A bounded writer window
+  // (writer_max_samples) is allocated whole.
+  if constexpr (std::is_same_v<Q, fd::DataWriterQos>)
+    if (s.writer_max_samples > 0 && s.max_samples > 0) q.resource_limits().allocated_samples = s.max_samples;
   q.endpoint().history_memory_policy = rtps::PREALLOCATED_WITH_REALLOC_MEMORY_MODE;
 }
 
 struct TypeOps {
   fd::TopicDataType* (*make_type)();
-  bool (*write)(fd::DataWriter* writer, const void* plain);
+  ReturnCode_t (*write)(fd::DataWriter* writer, const void* plain);
   void (*drain)(fd::DataReader* reader, const RawSampleFn& fn, const RejectFn& reject);
   size_t (*size)(const void* plain);
+  const void* (*probe)();  // the type's stream-start probe (validate.h), or nullptr
 };
 
 template <class T>
-bool write_impl(fd::DataWriter* writer, const void* plain) {
+ReturnCode_t write_impl(fd::DataWriter* writer, const void* plain) {
   thread_local typename fastdds::Wire<T>::type w;  // reused: its vectors keep their capacity
   fastdds::to_wire(*static_cast<const T*>(plain), w);
-  return writer->write(&w);
+  return writer->write(&w, fd::HANDLE_NIL);
 }
 
 template <class T>
 void drain_impl(fd::DataReader* reader, const RawSampleFn& fn, const RejectFn& reject) {
-  typename fastdds::Wire<T>::type w;
+  ReusedSample<typename fastdds::Wire<T>::type> reused_wire;
+  ReusedSample<T> reused_plain;
+  auto& w = reused_wire.get();
+  T& plain = reused_plain.get();
   fd::SampleInfo info;
-  T plain;
   while (reader->take_next_sample(&w, &info) == ReturnCode_t::RETCODE_OK) {
     if (!info.valid_data) continue;
     fastdds::from_wire(w, plain);
@@ -92,12 +103,22 @@ size_t size_impl(const void* plain) {
 }
 
 template <class T>
+const void* probe_impl() {
+  if constexpr (std::is_same_v<T, TransitionBatch>) {
+    static const TransitionBatch probe{};
+    return &probe;
+  } else {
+    return nullptr;
+  }
+}
+
+template <class T>
 fd::TopicDataType* make_type_impl() {
   return new typename fastdds::Wire<T>::pubsub();  // owned by the TypeSupport it is handed to
 }
 
 const std::array<TypeOps, static_cast<size_t>(TypeId::kCount)> kOps = {{
-#define PIANOLA_OPS(T) TypeOps{&make_type_impl<T>, &write_impl<T>, &drain_impl<T>, &size_impl<T>},
+#define PIANOLA_OPS(T) TypeOps{&make_type_impl<T>, &write_impl<T>, &drain_impl<T>, &size_impl<T>, &probe_impl<T>},
     PIANOLA_MESSAGE_TYPES(PIANOLA_OPS)
 #undef PIANOLA_OPS
 }};
@@ -113,6 +134,10 @@ const std::array<TypeOps, static_cast<size_t>(TypeId::kCount)> kOps = {{
 // it: a reader acknowledges only after it has processed a heartbeat, and from then on it repairs
 // every gap instead of skipping it. Only volatile keep-all streams (transitions, control) need this;
 // transient-local readers catch up on the writer's history instead, and keep-last may drop anyway.
+// The confirmed write itself can still be skipped, when the reader had not yet discovered the
+// writer as it arrived (about 1 stream start in 10 in bench transport): so on a type with a
+// stream-start probe (TransitionBatch) the confirmed write is a probe, which readers drop anyway,
+// and the sample follows it.
 class FastWriter final : public RawWriter, public fd::DataWriterListener {
  public:
   FastWriter(fd::Publisher* pub, const TypeOps& ops, const QosSpec& qos)
@@ -120,7 +145,9 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
         ops_(ops),
         keep_all_(qos.keep_all),
         handshake_(qos.reliable && qos.keep_all && !qos.transient_local),
-        max_blocking_(qos.max_blocking_s) {}
+        max_blocking_(qos.max_blocking_s),
+        max_blocking_duration_(std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+            std::chrono::duration<double>(qos.max_blocking_s))) {}
   ~FastWriter() override {
     if (w_ != nullptr) pub_->delete_datawriter(w_);
   }
@@ -128,16 +155,38 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
   Status write(const void* plain, bool /*more*/) override {  // synchronous: each write is sent now
     // Taken before the write: a reader that matches during it is confirmed by the next one.
     const bool confirm = handshake_ && new_reader_.exchange(false, std::memory_order_acq_rel);
-    if (!ops_.write(w_, plain)) {
-      if (confirm) new_reader_.store(true, std::memory_order_release);
-      if (keep_all_) return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
-      return internal_error("Fast DDS DataWriter::write failed");
+    // Fast DDS 2.9 may end a write blocked on a full keep-all history with RETCODE_TIMEOUT long
+    // before max_blocking_time (seen after 10-25 ms): a wake-up on an acknowledgement that freed
+    // nothing yet. The sample was not added, so it is written again until max_blocking_time is over.
+    if (const void* probe = confirm ? ops_.probe() : nullptr) {
+      if (Status st = write_now(probe); !st.ok()) {
+        new_reader_.store(true, std::memory_order_release);
+        return st;
+      }
+      await_new_reader();
+      return write_now(plain);
     }
-    // The sample is written either way; a reader that does not answer in time is left to the usual
-    // back-pressure (a keep-all history fills and blocks), and the write is not reported failed.
-    if (confirm && w_->wait_for_acknowledgments(max_blocking_) != ReturnCode_t::RETCODE_OK)
-      log_line(LogLevel::kWarn, "bus", "a newly matched reader did not acknowledge within max_blocking_time");
+    if (Status st = write_now(plain); !st.ok()) {
+      if (confirm) new_reader_.store(true, std::memory_order_release);
+      return st;
+    }
+    if (confirm) await_new_reader();
     return Status::success();
+  }
+  Status write_now(const void* plain) {
+    const auto deadline = std::chrono::steady_clock::now() + max_blocking_duration_;
+    ReturnCode_t rc = ops_.write(w_, plain);
+    while (keep_all_ && rc == ReturnCode_t::RETCODE_TIMEOUT && std::chrono::steady_clock::now() < deadline)
+      rc = ops_.write(w_, plain);
+    if (rc == ReturnCode_t::RETCODE_OK) return Status::success();
+    if (keep_all_) return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
+    return internal_error("Fast DDS DataWriter::write failed");
+  }
+  // The sample is written either way; a reader that does not answer in time is left to the usual
+  // back-pressure (a keep-all history fills and blocks), and the write is not reported failed.
+  void await_new_reader() {
+    if (w_->wait_for_acknowledgments(max_blocking_) != ReturnCode_t::RETCODE_OK)
+      log_line(LogLevel::kWarn, "bus", "a newly matched reader did not acknowledge within max_blocking_time");
   }
   bool wait_for_acks(double timeout_s) override {
     return w_->wait_for_acknowledgments(eprosima::fastrtps::Duration_t(timeout_s)) == ReturnCode_t::RETCODE_OK;
@@ -158,6 +207,7 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
   const bool keep_all_;
   const bool handshake_;  // volatile reliable keep-all: confirm newly matched readers
   const eprosima::fastrtps::Duration_t max_blocking_;
+  const std::chrono::steady_clock::duration max_blocking_duration_;
   std::atomic<bool> new_reader_{false};
 };
 
@@ -257,6 +307,11 @@ class FastBackend final : public Backend, public fd::DomainParticipantListener {
     if (!t.ok()) return t.status();
     fd::DataReaderQos rq = subscriber_->get_default_datareader_qos();
     apply_common(qos, rq);
+    // Acknowledge a heartbeat at once (default: 5 ms later). A writer whose window of unacknowledged
+    // data is full (a Cyclone writer at its WhcHigh, a Fast DDS one at writer_max_samples) waits for
+    // this answer; with the delay a Cyclone -> Fast DDS stream of 50 KB batches ran at a fifth of
+    // the reverse direction.
+    rq.reliable_reader_qos().times.heartbeatResponseDelay = eprosima::fastrtps::Duration_t(0, 0);
     auto r = std::make_unique<FastReader>(subscriber_, ops, std::move(fn), std::move(reject));
     fd::DataReader* dr = subscriber_->create_datareader(*t, rq, r.get(), fd::StatusMask::data_available());
     if (dr == nullptr) return internal_error("Fast DDS could not create a reader on " + topic + " (inconsistent QoS?)");

@@ -17,6 +17,10 @@ inline constexpr int kGoalDim = 979;
 inline constexpr int kStateDim = 88 + 1 + 30 + 46;            // what a transition carries: 165
 inline constexpr int kObservationDim = kGoalDim + kStateDim;  // 1144
 inline constexpr int kActionDim = 39;
+// Transitions per TransitionBatch: what an actor sends by default (about 50 KB, one UDP datagram),
+// and the most a reader accepts.
+inline constexpr int kDefaultTransitionBatch = 32;
+inline constexpr int kMaxTransitionBatch = 64;
 
 enum class EpisodeMode : uint32_t { kExplore = 0, kEval = 1 };
 enum class JobKind : uint32_t { kSpecialist = 0, kDagger = 1, kEval = 2 };
@@ -38,6 +42,8 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(uint64_t, episode) F(uint32_t, clip_index) F(uint32_t, step) F(uint64_t, policy_version)                        \
       F(std::vector<float>, state) F(std::vector<float>, action) F(float, reward) F(std::vector<float>, next_state) \
           F(bool, terminal) F(bool, truncated)
+#define PIANOLA_FIELDS_TransitionBatch(F) \
+  F(std::string, job_id) F(std::string, actor_id) F(std::vector<Transition>, transitions)
 #define PIANOLA_FIELDS_RewardTerms(F) \
   F(float, key_press) F(float, sustain) F(float, collision) F(float, energy) F(float, fingering)
 #define PIANOLA_FIELDS_EpisodeStats(F)                                                                             \
@@ -123,7 +129,7 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
 #define PIANOLA_MESSAGE_TYPES(M)                                                                                   \
   M(Note)                                                                                                          \
   M(SustainEvent)                                                                                                  \
-  M(Song) M(Clip) M(Transition) M(RewardTerms) M(EpisodeStats) M(Tensor) M(PolicyWeights) M(CheckpointManifest)    \
+  M(Song) M(Clip) M(Transition) M(TransitionBatch) M(RewardTerms) M(EpisodeStats) M(Tensor) M(PolicyWeights) M(CheckpointManifest)    \
       M(CheckpointChunk) M(LeaseRequest) M(LeaseGrant) M(JobSpec) M(LeaseProgress) M(Heartbeat) M(LeaseRevocation) \
           M(JobResult) M(QueueSubmission) M(SongRejection) M(SubmissionReply) M(ControlRequest) M(ControlReply)    \
               M(LearnerTelemetry) M(JobFailure) M(SchedulerTelemetry) M(ActorTelemetry)

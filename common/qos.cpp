@@ -1,5 +1,6 @@
 #include "common/qos.h"
 
+#include <algorithm>
 #include <array>
 
 namespace pianola {
@@ -9,12 +10,18 @@ QosSpec qos_spec(QosProfile profile) {
   switch (profile) {
     case QosProfile::kTransitions:
       // Bounded keep-all: when the learner falls behind, actors block instead of dropping data.
+      // Samples are TransitionBatch (32 steps, ~50 KB, by default): 256 of them are 8192 steps and
+      // 12.5 MB. A writer keeps at most 64 unacknowledged (3.2 MB, under the 4 MB socket buffers of
+      // deploy/'s configs), and heartbeats every 5 ms so that its readers acknowledge a window well
+      // before it is full (Fast DDS: a reader acknowledges only when asked).
       q.reliable = true;
       q.keep_all = true;
-      q.max_samples = 8192;
+      q.max_samples = 256;
       q.max_instances = 1;
-      q.max_samples_per_instance = 8192;
+      q.max_samples_per_instance = 256;
+      q.writer_max_samples = 64;
       q.max_blocking_s = 10.0;
+      q.heartbeat_period_s = 0.005;
       break;
     case QosProfile::kWeights:
       q.reliable = true;
@@ -51,6 +58,18 @@ QosSpec qos_spec(QosProfile profile) {
   return q;
 }
 
+QosSpec writer_qos(const QosSpec& spec) {
+  QosSpec q = spec;
+  if (q.writer_max_samples <= 0) return q;
+  q.max_samples = q.max_samples > 0 ? std::min(q.max_samples, q.writer_max_samples) : q.writer_max_samples;
+  q.max_samples_per_instance = q.max_samples_per_instance > 0
+                                   ? std::min(q.max_samples_per_instance, q.writer_max_samples)
+                                   : q.writer_max_samples;
+  if (q.max_instances > 0 && static_cast<int64_t>(q.max_instances) * q.max_samples_per_instance > q.max_samples)
+    q.max_samples_per_instance = std::max(1, q.max_samples / q.max_instances);
+  return q;
+}
+
 std::optional<std::string> qos_problem(const QosSpec& q) {
   if (q.max_samples > 0 && q.max_instances > 0 && q.max_samples_per_instance > 0 &&
       static_cast<int64_t>(q.max_samples) < static_cast<int64_t>(q.max_instances) * q.max_samples_per_instance)
@@ -60,6 +79,9 @@ std::optional<std::string> qos_problem(const QosSpec& q) {
   if (!q.keep_all && q.max_samples_per_instance > 0 && q.depth > q.max_samples_per_instance)
     return "depth (" + std::to_string(q.depth) + ") > max_samples_per_instance (" +
            std::to_string(q.max_samples_per_instance) + ")";
+  if (q.writer_max_samples > 0 && q.max_samples > 0 && q.writer_max_samples > q.max_samples)
+    return "writer_max_samples (" + std::to_string(q.writer_max_samples) + ") > max_samples (" +
+           std::to_string(q.max_samples) + ")";
   if (q.max_blocking_s < 0 || q.heartbeat_period_s <= 0) return std::string("negative or zero time");
   return std::nullopt;
 }

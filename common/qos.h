@@ -27,11 +27,17 @@ struct QosSpec {
   int32_t max_samples = -1;               // -1: unlimited
   int32_t max_instances = -1;             // -1: unlimited
   int32_t max_samples_per_instance = -1;  // -1: unlimited
-  double max_blocking_s = 0.1;            // how long a reliable write may block on a full history
-  double heartbeat_period_s = 0.05;       // reliable writers (Fast DDS; Cyclone adapts by itself)
+  // > 0: a writer's own history holds at most this many samples (readers keep max_samples). For a
+  // keep-all writer it is the window of unacknowledged samples: kept below the readers' socket
+  // buffers, a burst waits for acknowledgements instead of overflowing a socket and being repaired.
+  int32_t writer_max_samples = -1;
+  double max_blocking_s = 0.1;       // how long a reliable write may block on a full history
+  double heartbeat_period_s = 0.05;  // reliable writers (Fast DDS; Cyclone adapts by itself)
 };
 
 QosSpec qos_spec(QosProfile profile);
+// What a writer of `spec` uses: its history bounded by writer_max_samples, where that is set.
+QosSpec writer_qos(const QosSpec& spec);
 // What a monitoring reader (`pianola topic echo|hz`, `pianola monitor`) asks for: the profile, but
 // best effort where the profile is keep-all, so a slow monitor never back-pressures the writers.
 QosSpec monitoring_qos(QosProfile profile);

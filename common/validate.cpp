@@ -1,5 +1,7 @@
 #include "common/validate.h"
 
+#include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <span>
@@ -12,9 +14,19 @@ std::string count_msg(const char* field, size_t got, size_t want) {
   return std::string(field) + " has " + std::to_string(got) + " values, expected " + std::to_string(want);
 }
 
+// NaN or infinity: all exponent bits set, i.e. |bits| >= 0x7f800000. The largest |bits| of the span
+// is found eight values at a time without a branch per value (a reader validates every float it
+// receives: a 32-step batch has 11,808); only a failure looks for where.
 Invalid check_finite(const char* field, std::span<const float> v) {
-  for (size_t i = 0; i < v.size(); ++i)
-    if (!std::isfinite(v[i])) return std::string(field) + "[" + std::to_string(i) + "] is not finite";
+  constexpr uint32_t kAbs = 0x7fffffffu, kInfinity = 0x7f800000u;
+  uint32_t lanes[8] = {};
+  size_t i = 0;
+  for (; i + 8 <= v.size(); i += 8)
+    for (size_t k = 0; k < 8; ++k) lanes[k] = std::max(lanes[k], std::bit_cast<uint32_t>(v[i + k]) & kAbs);
+  for (; i < v.size(); ++i) lanes[0] = std::max(lanes[0], std::bit_cast<uint32_t>(v[i]) & kAbs);
+  if (*std::max_element(lanes, lanes + 8) < kInfinity) return std::nullopt;
+  for (size_t j = 0; j < v.size(); ++j)
+    if (!std::isfinite(v[j])) return std::string(field) + "[" + std::to_string(j) + "] is not finite";
   return std::nullopt;
 }
 
@@ -31,9 +43,11 @@ Invalid require_id(const char* field, const std::string& id) {
 }  // namespace
 
 Invalid validate(const Note& n) {
-  if (n.pitch < 21 || n.pitch > 108) return "note pitch " + std::to_string(n.pitch) + " is outside the 88 keys (21..108)";
+  if (n.pitch < 21 || n.pitch > 108)
+    return "note pitch " + std::to_string(n.pitch) + " is outside the 88 keys (21..108)";
   if (!std::isfinite(n.onset_s) || !std::isfinite(n.offset_s) || n.onset_s < 0 || n.offset_s < n.onset_s)
-    return "note times are invalid (onset " + std::to_string(n.onset_s) + " s, offset " + std::to_string(n.offset_s) + " s)";
+    return "note times are invalid (onset " + std::to_string(n.onset_s) + " s, offset " + std::to_string(n.offset_s) +
+           " s)";
   return std::nullopt;
 }
 
@@ -61,6 +75,21 @@ Invalid validate(const Transition& t) {
   return std::nullopt;
 }
 
+Invalid validate(const TransitionBatch& b) {
+  if (auto e = require_id("job_id", b.job_id)) return e;
+  if (b.transitions.empty() || b.transitions.size() > static_cast<size_t>(kMaxTransitionBatch))
+    return "batch has " + std::to_string(b.transitions.size()) + " transitions, expected 1.." +
+           std::to_string(kMaxTransitionBatch);
+  for (size_t i = 0; i < b.transitions.size(); ++i) {
+    const Transition& t = b.transitions[i];
+    if (auto e = validate(t)) return "transitions[" + std::to_string(i) + "]: " + *e;
+    if (t.job_id != b.job_id || t.actor_id != b.actor_id)
+      return "transitions[" + std::to_string(i) + "] is of job '" + t.job_id + "' from '" + t.actor_id +
+             "', not the batch's '" + b.job_id + "' from '" + b.actor_id + "'";
+  }
+  return std::nullopt;
+}
+
 Invalid validate(const EpisodeStats& e) {
   if (auto err = require_id("job_id", e.job_id)) return err;
   for (float v : {e.f1, e.precision, e.recall, e.sustain_f1})
@@ -73,7 +102,8 @@ Invalid validate(const Tensor& t) {
   uint64_t n = 1;
   for (uint32_t d : t.shape) n *= d;
   if (n != t.values.size())
-    return "tensor '" + t.name + "' has " + std::to_string(t.values.size()) + " values, its shape needs " + std::to_string(n);
+    return "tensor '" + t.name + "' has " + std::to_string(t.values.size()) + " values, its shape needs " +
+           std::to_string(n);
   return check_finite(t.name.c_str(), t.values);
 }
 

@@ -18,10 +18,20 @@ Invalid validate(const T&) {
   return std::nullopt;
 }
 
+// A stream-start probe: a TransitionBatch with no job and no transitions. A Fast DDS writer sends
+// one to each newly matched reader before its next batch (common/fastdds_backend.cpp says why);
+// every reader drops it before validation, uncounted.
+inline bool is_stream_probe(const TransitionBatch& b) { return b.job_id.empty() && b.transitions.empty(); }
+template <class T>
+bool is_stream_probe(const T&) {
+  return false;
+}
+
 Invalid validate(const Note& n);
 Invalid validate(const Song& s);
 Invalid validate(const Clip& c);
 Invalid validate(const Transition& t);
+Invalid validate(const TransitionBatch& b);
 Invalid validate(const EpisodeStats& e);
 Invalid validate(const Tensor& t);
 Invalid validate(const PolicyWeights& w);

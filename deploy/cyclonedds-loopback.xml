@@ -14,6 +14,9 @@
       <!-- Linux loopback has no multicast: discovery is unicast to the peers below. -->
       <AllowMulticast>false</AllowMulticast>
       <MaxMessageSize>65500B</MaxMessageSize>
+      <!-- A sample up to ~62 KB (a 32-step TransitionBatch is ~50 KB) travels as one DATA message
+           instead of 1344-byte fragments: a Fast DDS reader reassembles fragments one at a time. -->
+      <FragmentSize>62000B</FragmentSize>
     </General>
     <Discovery>
       <ParticipantIndex>auto</ParticipantIndex>

@@ -163,10 +163,9 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
     if (!st.ok()) log_line(LogLevel::kWarn, who, "weights not published: " + st.message());
   };
 
-  // Transitions: only this job's clip, not too stale. Counted when refused, never trained on.
-  SubscribeOptions<Transition> t_opts;
-  t_opts.want = [&](const Transition& t) { return t.job_id == o.job_id; };
-  t_opts.accept = [&](const Transition& t) -> Invalid {
+  // Transitions: only this job's clip, not too stale. Counted when refused, never trained on. The
+  // bus has validated every transition of a batch (a malformed one drops the batch, counted there).
+  auto refusal = [&](const Transition& t) -> Invalid {
     if (t.clip_index != clip.index)
       return "transition of clip " + std::to_string(t.clip_index) + ", not " + std::to_string(clip.index);
     if (t.policy_version + o.max_policy_lag < current_version.load()) {
@@ -175,21 +174,27 @@ Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSig
     }
     return std::nullopt;
   };
-  auto t_sub = bus.subscribe<Transition>(
+  SubscribeOptions<TransitionBatch> t_opts;
+  t_opts.want = [&](const TransitionBatch& b) { return b.job_id == o.job_id; };
+  auto t_sub = bus.subscribe<TransitionBatch>(
       topics::kTransitions,
-      [&](const Transition& t) {
-        const Status st = replay.add(t);
-        if (!st.ok()) {
-          ++dropped;
-          drop_log.log(LogLevel::kWarn, who, "refused a transition from " + t.actor_id + ": " + st.message());
-          return;
+      [&](const TransitionBatch& b) {
+        for (const Transition& t : b.transitions) {
+          Status st = Status::success();
+          if (auto why = refusal(t)) st = invalid_argument(*why);
+          if (st.ok()) st = replay.add(t);
+          if (!st.ok()) {
+            ++dropped;
+            drop_log.log(LogLevel::kWarn, who, "refused a transition from " + t.actor_id + ": " + st.message());
+            continue;
+          }
+          {
+            std::lock_guard lock(lag_mu);
+            lag_sum += static_cast<double>(current_version.load() - std::min(current_version.load(), t.policy_version));
+            ++lag_n;
+          }
+          limiter.record_insert();
         }
-        {
-          std::lock_guard lock(lag_mu);
-          lag_sum += static_cast<double>(current_version.load() - std::min(current_version.load(), t.policy_version));
-          ++lag_n;
-        }
-        limiter.record_insert();
       },
       t_opts);
   if (!t_sub.ok()) return t_sub.status();

@@ -114,7 +114,10 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
       w_opts);
   if (!w_sub.ok()) return w_sub.status();
 
-  auto tr_pub = bus.publisher<Transition>(topics::kTransitions);
+  if (o.batch_steps < 1 || o.batch_steps > kMaxTransitionBatch)
+    return invalid_argument("batch_steps must be 1.." + std::to_string(kMaxTransitionBatch) + ", got " +
+                            std::to_string(o.batch_steps));
+  auto tr_pub = bus.publisher<TransitionBatch>(topics::kTransitions);
   if (!tr_pub.ok()) return tr_pub.status();
   auto ep_pub = bus.publisher<EpisodeStats>(topics::kEpisodes);
   if (!ep_pub.ok()) return ep_pub.status();
@@ -132,10 +135,18 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
   auto tel_time = Clock::now();
   const std::string host = host_name();
   std::vector<float> action(static_cast<size_t>(act_dim)), state(static_cast<size_t>(kStateDim));
-  Transition tr;
-  tr.job_id = spec.job_id;
-  tr.actor_id = o.actor_id;
-  tr.clip_index = spec.clip_spec.index;
+  TransitionBatch batch;
+  batch.job_id = spec.job_id;
+  batch.actor_id = o.actor_id;
+  batch.transitions.reserve(static_cast<size_t>(o.batch_steps));
+  size_t pending = 0;  // transitions of `batch` in use; the vector keeps its elements' capacity
+  auto send_batch = [&] {
+    if (pending == 0) return;
+    batch.transitions.resize(pending);
+    const Status st = tr_pub->write(batch);
+    if (!st.ok()) log_line(LogLevel::kWarn, who, std::to_string(pending) + " transitions not sent: " + st.message());
+    pending = 0;
+  };
 
   auto take_fresh = [&] {
     std::lock_guard lock(slot.mu);
@@ -191,6 +202,11 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
       ++env_steps;
       ++tel_steps;
       if (!eval) {
+        if (batch.transitions.size() <= pending) batch.transitions.emplace_back();
+        Transition& tr = batch.transitions[pending++];
+        tr.job_id = spec.job_id;
+        tr.actor_id = o.actor_id;
+        tr.clip_index = spec.clip_spec.index;
         tr.episode = episode;
         tr.step = static_cast<uint32_t>(t);
         tr.policy_version = version;
@@ -201,8 +217,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
         tr.next_state.assign(next.begin() + kGoalDim, next.end());
         tr.terminal = r.terminal;
         tr.truncated = r.truncated;
-        const Status st = tr_pub->write(tr);
-        if (!st.ok()) log_line(LogLevel::kWarn, who, "transition not sent: " + st.message());
+        if (static_cast<int>(pending) == o.batch_steps || penv.done()) send_batch();
       }
       if (Clock::now() - tel_time >= std::chrono::seconds(1)) {
         const double dt = std::chrono::duration<double>(Clock::now() - tel_time).count();
@@ -223,6 +238,7 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
         inferences = 0;
       }
     }
+    send_batch();             // what a shutdown mid-episode left
     if (!penv.done()) break;  // shut down mid-episode: no statistics for a partial episode
     const env::EpisodeMetrics m = penv.metrics();
     EpisodeStats es;

@@ -3,14 +3,16 @@
 // the job's JobSpec on pianola/jobs, the policy from PolicyWeights on pianola/weights, both
 // transient-local, so an actor started (or restarted) at any time picks up where the fleet is.
 //
-// Per step it publishes a compact Transition (the 165-float state, not the goal window); per episode
-// an EpisodeStats; once a second an ActorTelemetry. It switches to newer weights at the next step
+// Per step it makes a compact Transition (the 165-float state, not the goal window) and sends them in
+// TransitionBatch samples of batch_steps consecutive steps, the rest of an episode at its end (about
+// 45 ms of play at 700 steps/s: the learner sees steps a little later, the links carry 32x fewer
+// samples); per episode an EpisodeStats; once a second an ActorTelemetry. It switches to newer weights at the next step
 // after they arrive. Until the learner has consumed the job's warm-up steps (weights.env_steps <
 // droq.warmup_steps) exploration actions are uniform in [-1, 1]; after that they are sampled from
 // the policy; evaluation episodes use the policy's mean and publish no transitions. While no learner
 // reads the job's transitions (none matched) the actor waits between episodes.
 //
-// Kill it at any moment: only the transitions in flight are lost.
+// Kill it at any moment: only the transitions in flight (at most one batch) are lost.
 #pragma once
 
 #include <cstdint>
@@ -25,12 +27,13 @@ namespace pianola::actor {
 
 struct ActorOptions {
   std::string job_id;
-  std::string actor_id;        // unique per actor; seeds its random stream with the job's seed
-  int eval_every = 0;          // every Nth episode is an evaluation episode (0: never)
-  bool eval_only = false;      // every episode evaluates (no transitions)
-  int64_t max_episodes = 0;    // stop after this many episodes (0: run until shutdown)
-  double job_wait_s = 60;      // give up if the job's JobSpec does not appear within this time
-  std::function<bool()> stop;  // optional: true ends the run at the next step, as shutdown does
+  std::string actor_id;                       // unique per actor; seeds its random stream with the job's seed
+  int eval_every = 0;                         // every Nth episode is an evaluation episode (0: never)
+  bool eval_only = false;                     // every episode evaluates (no transitions)
+  int64_t max_episodes = 0;                   // stop after this many episodes (0: run until shutdown)
+  double job_wait_s = 60;                     // give up if the job's JobSpec does not appear within this time
+  int batch_steps = kDefaultTransitionBatch;  // transitions per TransitionBatch, 1..kMaxTransitionBatch
+  std::function<bool()> stop;                 // optional: true ends the run at the next step, as shutdown does
 };
 
 // Runs until shutdown, max_episodes, or an error (unknown job after job_wait_s, a job whose song or

@@ -1,5 +1,6 @@
 // Delivery guarantees of the bus over real loopback DDS: cross-vendor bulk with every value checked,
 // keep-all under a burst, transient-local late joiners, and malformed samples dropped and counted.
+#include <atomic>
 #include <cmath>
 #include <condition_variable>
 #include <limits>
@@ -114,6 +115,53 @@ TEST_P(Delivery, KeepAllLosesNothingUnderABurstToASlowReader) {
   // reader skipped what it was missing when it processed its first heartbeat from the writer. The
   // Fast DDS writer now waits for a newly matched reader's acknowledgement (fastdds_backend.cpp).
   send_and_check(std::get<0>(GetParam()), std::get<1>(GetParam()), 10000, std::chrono::microseconds(50));
+}
+
+TEST_P(Delivery, TransitionBatchesArriveWholeAndInOrderAndTheStreamProbeIsNeverSeen) {
+  // What pianola/transitions carries. A Fast DDS writer opens the stream to each new reader with a
+  // probe (an empty batch) that every reader drops before validation: nothing of it may show.
+  const auto [wv, rv] = GetParam();
+  auto wbus = open_bus(wv, "writer");
+  auto rbus = open_bus(rv, "reader");
+  ASSERT_TRUE(wbus && rbus);
+  const std::string topic = private_topic("batches");
+  const QosSpec qos = qos_spec(QosProfile::kTransitions);
+  constexpr uint32_t kBatches = 300, kSteps = kDefaultTransitionBatch;
+  TransitionSink sink;
+  std::atomic<uint32_t> batches{0}, wrong_size{0};
+  SubscribeOptions<TransitionBatch> so;
+  so.qos = qos;
+  auto sub = rbus->subscribe<TransitionBatch>(
+      topic,
+      [&](const TransitionBatch& b) {
+        if (b.transitions.size() != kSteps) ++wrong_size;
+        for (const Transition& t : b.transitions) sink.on(t);
+        ++batches;
+      },
+      so);
+  ASSERT_TRUE(sub.ok()) << sub.status().message();
+  auto pub = wbus->publisher<TransitionBatch>(topic, qos);
+  ASSERT_TRUE(pub.ok()) << pub.status().message();
+  ASSERT_TRUE(pub->wait_for_readers(1, std::chrono::seconds(20)));
+  TransitionBatch b;
+  b.job_id = "job-a";
+  b.actor_id = "actor-1";
+  b.transitions.resize(kSteps);
+  for (uint32_t i = 0; i < kBatches; ++i) {  // written at once: the first batches race the match
+    for (uint32_t k = 0; k < kSteps; ++k) b.transitions[k] = step_transition(i * kSteps + k);
+    Status st = pub->write(b);
+    ASSERT_TRUE(st.ok()) << "batch " << i << ": " << st.message();
+  }
+  ASSERT_TRUE(sink.wait_for(kBatches * kSteps, std::chrono::seconds(120)))
+      << "only " << sink.next << " of " << kBatches * kSteps << " transitions arrived";
+  std::lock_guard lock(sink.mu);
+  EXPECT_EQ(sink.mismatched, 0u) << "transitions arrived changed, out of order, or not from step 0";
+  EXPECT_EQ(batches.load(), kBatches);
+  EXPECT_EQ(wrong_size.load(), 0u);
+  EXPECT_EQ(sub->stats().delivered.load(), kBatches);
+  EXPECT_EQ(sub->stats().invalid.load(), 0u) << "the stream probe was validated";
+  EXPECT_EQ(sub->stats().skipped.load(), 0u);
+  EXPECT_EQ(sub->dropped(), 0u);
 }
 
 TEST_P(Delivery, LateJoinerReceivesLatestTransientLocalWeights) {
@@ -232,7 +280,7 @@ TEST(Bus, RegisteredTopicsRefuseTheWrongType) {
   ASSERT_TRUE(bus);
   auto pub = bus->publisher<Note>(topics::kTransitions);
   ASSERT_FALSE(pub.ok());
-  EXPECT_NE(pub.status().message().find("carries Transition"), std::string::npos) << pub.status().message();
+  EXPECT_NE(pub.status().message().find("carries TransitionBatch"), std::string::npos) << pub.status().message();
   auto unknown = bus->publisher<Note>("no/such/topic");
   ASSERT_FALSE(unknown.ok());
   EXPECT_EQ(unknown.status().code(), ErrorCode::kNotFound);

@@ -1,8 +1,9 @@
-#include <gtest/gtest.h>
+#include "common/qos.h"
 
 #include <set>
 
-#include "common/qos.h"
+#include <gtest/gtest.h>
+
 #include "common/topics.h"
 
 namespace pianola {
@@ -15,6 +16,15 @@ TEST(Qos, TransitionsAreReliableBoundedKeepAll) {
   EXPECT_FALSE(q.transient_local);
   EXPECT_GT(q.max_samples, 0) << "keep-all needs bounded resources for back-pressure";
   EXPECT_GT(q.max_blocking_s, 1.0);
+  // A writer's window of unacknowledged batches: bounded, below what readers hold.
+  EXPECT_GT(q.writer_max_samples, 0);
+  EXPECT_LT(q.writer_max_samples, q.max_samples);
+  const QosSpec w = writer_qos(q);
+  EXPECT_EQ(w.max_samples, q.writer_max_samples);
+  EXPECT_EQ(w.max_samples_per_instance, q.writer_max_samples);
+  EXPECT_FALSE(qos_problem(w).has_value());
+  EXPECT_EQ(writer_qos(qos_spec(QosProfile::kControl)).max_samples, qos_spec(QosProfile::kControl).max_samples)
+      << "no window set: a writer keeps the profile's limits";
 }
 
 TEST(Qos, WeightsAndCheckpointsReachLateJoiners) {
@@ -35,8 +45,8 @@ TEST(Qos, TelemetryIsBestEffortAndControlReliable) {
 }
 
 TEST(Qos, EveryProfileIsConsistentAndInconsistencyIsNamed) {
-  for (QosProfile p : {QosProfile::kTransitions, QosProfile::kWeights, QosProfile::kCheckpoints,
-                       QosProfile::kTelemetry, QosProfile::kControl})
+  for (QosProfile p : {QosProfile::kTransitions, QosProfile::kWeights, QosProfile::kCheckpoints, QosProfile::kTelemetry,
+                       QosProfile::kControl})
     EXPECT_FALSE(qos_problem(qos_spec(p)).has_value()) << profile_name(p) << ": " << *qos_problem(qos_spec(p));
   QosSpec q;
   q.max_samples = 64;
@@ -49,8 +59,8 @@ TEST(Qos, EveryProfileIsConsistentAndInconsistencyIsNamed) {
 }
 
 TEST(Qos, ProfileNamesRoundTrip) {
-  for (QosProfile p : {QosProfile::kTransitions, QosProfile::kWeights, QosProfile::kCheckpoints,
-                       QosProfile::kTelemetry, QosProfile::kControl}) {
+  for (QosProfile p : {QosProfile::kTransitions, QosProfile::kWeights, QosProfile::kCheckpoints, QosProfile::kTelemetry,
+                       QosProfile::kControl}) {
     auto back = profile_from_name(profile_name(p));
     ASSERT_TRUE(back.has_value());
     EXPECT_EQ(*back, p);
@@ -66,7 +76,7 @@ TEST(Topics, NamesAreUniqueAndResolvable) {
     EXPECT_EQ(t.name.rfind("pianola/", 0), 0u) << t.name;
   }
   EXPECT_EQ(find_topic("pianola/none"), nullptr);
-  EXPECT_EQ(find_topic(topics::kTransitions)->type, TypeId::kTransition);
+  EXPECT_EQ(find_topic(topics::kTransitions)->type, TypeId::kTransitionBatch);
   EXPECT_EQ(find_topic(topics::kWeights)->profile, QosProfile::kWeights);
 }
 

@@ -23,7 +23,7 @@ class SampleFactory {
 
  private:
   template <class V>
-    requires std::is_arithmetic_v<V>
+  requires std::is_arithmetic_v<V>
   void fill(V& v) {
     if constexpr (std::is_same_v<V, bool>) {
       v = (rng_() & 1) != 0;
@@ -34,7 +34,7 @@ class SampleFactory {
     }
   }
   template <class E>
-    requires std::is_enum_v<E>
+  requires std::is_enum_v<E>
   void fill(E& e) {
     e = static_cast<E>(rng_() % 2);  // every enum has at least two values
   }
@@ -50,11 +50,8 @@ class SampleFactory {
   }
 
 #define PIANOLA_FILL_FIELD(type, name) fill(v.name);
-#define PIANOLA_FILL_STRUCT(T)                \
-  void fill(T& v) {                           \
-    PIANOLA_FIELDS_##T(PIANOLA_FILL_FIELD)    \
-    make_valid(v);                            \
-  }
+#define PIANOLA_FILL_STRUCT(T) \
+  void fill(T& v) { PIANOLA_FIELDS_##T(PIANOLA_FILL_FIELD) make_valid(v); }
   PIANOLA_MESSAGE_TYPES(PIANOLA_FILL_STRUCT)
 #undef PIANOLA_FILL_STRUCT
 #undef PIANOLA_FILL_FIELD
@@ -72,6 +69,13 @@ class SampleFactory {
     t.state.resize(kStateDim, 0.5f);
     t.next_state.resize(kStateDim, 0.25f);
     t.action.resize(kActionDim, -0.5f);
+  }
+  void make_valid(TransitionBatch& b) {
+    if (b.transitions.empty()) fill(b.transitions.emplace_back());
+    for (auto& t : b.transitions) {
+      t.job_id = b.job_id;
+      t.actor_id = b.actor_id;
+    }
   }
   void make_valid(Tensor& t) {
     uint64_t n = 1;

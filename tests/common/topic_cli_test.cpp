@@ -1,10 +1,10 @@
 // `pianola topic list | echo | hz` as separate processes against a publisher in this test, across
 // vendors (the tool on Fast DDS, the publisher on Cyclone and the reverse).
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <sstream>
 #include <thread>
+
+#include <gtest/gtest.h>
 
 #include "common/process.h"
 #include "tests/common/test_bus.h"
@@ -74,7 +74,8 @@ class TopicCli : public ::testing::TestWithParam<std::tuple<Vendor, Vendor>> {};
 TEST_P(TopicCli, EchoPrintsExactlyCountSamplesAsJson) {
   const auto [source, tool] = GetParam();
   TelemetrySource src(source);
-  const CliRun r = pianola({"topic", "echo", "pianola/telemetry/actor", "--count", "3", "--json", "--timeout", "30"}, tool);
+  const CliRun r =
+      pianola({"topic", "echo", "pianola/telemetry/actor", "--count", "3", "--json", "--timeout", "30"}, tool);
   ASSERT_EQ(r.rc, 0) << r.out;
   const auto ls = lines(r.out);
   ASSERT_EQ(ls.size(), 3u) << r.out;
@@ -95,7 +96,7 @@ TEST_P(TopicCli, HzReportsTheRate) {
   const auto pos = ls.back().find("\"rate_hz\":");
   ASSERT_NE(pos, std::string::npos) << ls.back();
   const double rate = std::stod(ls.back().substr(pos + 10));
-  EXPECT_GT(rate, 8.0) << ls.back();   // published at ~20 Hz (sleep 50 ms per sample)
+  EXPECT_GT(rate, 8.0) << ls.back();  // published at ~20 Hz (sleep 50 ms per sample)
   EXPECT_LT(rate, 25.0) << ls.back();
 }
 
@@ -125,8 +126,10 @@ TEST(TopicCliErrors, UnknownTopicIsAUsageError) {
 TEST(TopicCliErrors, KnownListNeedsNoDds) {
   const CliRun r = pianola({"topic", "list", "--known", "--json"}, Vendor::kCyclone);
   ASSERT_EQ(r.rc, 0);
-  EXPECT_NE(r.out.find("\"topic\":\"pianola/transitions\",\"type\":\"pianola::wire::Transition\",\"qos\":\"transitions\""),
-            std::string::npos)
+  EXPECT_NE(
+      r.out.find(
+          "\"topic\":\"pianola/transitions\",\"type\":\"pianola::wire::TransitionBatch\",\"qos\":\"transitions\""),
+      std::string::npos)
       << r.out;
 }
 

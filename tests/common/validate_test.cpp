@@ -1,10 +1,11 @@
-#include <gtest/gtest.h>
+#include "common/validate.h"
 
 #include <cmath>
 #include <limits>
 
+#include <gtest/gtest.h>
+
 #include "common/args.h"
-#include "common/validate.h"
 
 namespace pianola {
 namespace {
@@ -42,6 +43,31 @@ TEST(Validate, TransitionChecksLengthsFinitenessRangeAndJob) {
   t = good();
   t.job_id.clear();
   EXPECT_NE(validate(t).value_or("").find("job_id"), std::string::npos);
+}
+
+TEST(Validate, TransitionBatchNeedsOneToSixtyFourValidTransitionsOfItsJobAndActor) {
+  TransitionBatch b;
+  b.job_id = "j";
+  b.actor_id = "a";
+  EXPECT_NE(validate(b).value_or("").find("batch has 0 transitions, expected 1..64"), std::string::npos);
+  Transition t = good();
+  t.actor_id = "a";
+  b.transitions.assign(kMaxTransitionBatch, t);
+  EXPECT_FALSE(validate(b).has_value()) << *validate(b);
+  b.transitions.push_back(t);
+  EXPECT_NE(validate(b).value_or("").find("batch has 65 transitions"), std::string::npos);
+  b.transitions.assign(3, t);
+  b.transitions[2].state[5] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_NE(validate(b).value_or("").find("transitions[2]: state[5] is not finite"), std::string::npos)
+      << validate(b).value_or("");
+  b.transitions.assign(3, t);
+  b.transitions[1].actor_id = "b";
+  EXPECT_NE(validate(b).value_or("").find("transitions[1] is of job 'j' from 'b', not the batch's 'j' from 'a'"),
+            std::string::npos)
+      << validate(b).value_or("");
+  b.transitions.assign(3, t);
+  b.job_id.clear();
+  EXPECT_NE(validate(b).value_or("").find("job_id is empty"), std::string::npos);
 }
 
 TEST(Validate, TensorShapeMustMatchValues) {
@@ -85,8 +111,8 @@ Result<Args> parse_words(std::vector<std::string> words) {
 }
 
 TEST(Args, FlagsDdsOptionsAndErrors) {
-  auto a = parse_words({"pianola", "topic", "echo", "--count=5", "--json", "--dds", "fastdds", "--domain", "17",
-                        "pianola/weights"});
+  auto a = parse_words(
+      {"pianola", "topic", "echo", "--count=5", "--json", "--dds", "fastdds", "--domain", "17", "pianola/weights"});
   ASSERT_TRUE(a.ok()) << a.status().message();
   EXPECT_EQ(a->positionals(), (std::vector<std::string>{"echo", "pianola/weights"}));
   EXPECT_EQ(*a->get_int("count", 0, 0, 10), 5);

@@ -210,9 +210,16 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
   const std::string job = job_name(), out = temp_dir("ckpt");
   Watch watch(job);
   ChildProcess learner = spawn_learner(job, out, {"--max-policy-lag", "1"});
-  auto pub = watch.bus().publisher<Transition>(topics::kTransitions);
+  auto pub = watch.bus().publisher<TransitionBatch>(topics::kTransitions);
   ASSERT_TRUE(pub.ok());
   ASSERT_TRUE(pub->wait_for_readers(1, 60s));
+  auto batch_of = [](std::vector<Transition> ts) {
+    TransitionBatch b;
+    b.job_id = ts.front().job_id;
+    b.actor_id = ts.front().actor_id;
+    b.transitions = std::move(ts);
+    return b;
+  };
   auto make = [&](uint32_t step, uint64_t version) {
     Transition t;
     t.job_id = job;
@@ -226,7 +233,11 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
     return t;
   };
   // 300 good transitions: past the 200-step warm-up, so the learner trains and publishes new weights.
-  for (uint32_t i = 0; i < 300; ++i) ASSERT_TRUE(pub->write(make(i, 1)).ok());
+  for (uint32_t b = 0; b < 10; ++b) {
+    std::vector<Transition> ts;
+    for (uint32_t i = 0; i < 30; ++i) ts.push_back(make(b * 30 + i, 1));
+    ASSERT_TRUE(pub->write(batch_of(std::move(ts))).ok());
+  }
   ASSERT_TRUE(watch.until([&] { return watch.weights_version() >= 4; }, 60s)) << "no training on good data";
   ASSERT_TRUE(watch.until([&] { return watch.learner().replay_size == 300; }, 30s));
   const uint64_t dropped_before = watch.learner().dropped_samples;
@@ -237,11 +248,20 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
   nan.state[3] = std::numeric_limits<float>::quiet_NaN();
   late.step = 5000;  // beyond the clip
   // Another job's transitions are not this learner's business: skipped quietly (the topic is shared
-  // by every job), never trained on, not counted as dropped. The rest are refused and counted.
-  for (int i = 0; i < 10; ++i) ASSERT_TRUE(pub->write(other).ok());
-  for (const Transition* t : {&clip, &stale, &nan, &late}) {
-    for (int i = 0; i < 10; ++i, ++bad) ASSERT_TRUE(pub->write(*t).ok());
+  // by every job), never trained on, not counted as dropped. The rest are refused and counted: the
+  // learner refuses a wrong clip, a stale policy or a step past the clip per transition, ten to a
+  // batch; a NaN fails the bus's validation, which drops its whole batch (here each alone), as it
+  // does a batch whose transitions are not all of the batch's job.
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(pub->write(batch_of({other})).ok());
+  for (const Transition* t : {&clip, &stale, &late}) {
+    ASSERT_TRUE(pub->write(batch_of(std::vector<Transition>(10, *t))).ok());
+    bad += 10;
   }
+  for (int i = 0; i < 10; ++i, ++bad) ASSERT_TRUE(pub->write(batch_of({nan})).ok());
+  TransitionBatch mixed = batch_of({make(1, 100), make(2, 100)});
+  mixed.transitions[1].job_id = job + "-someone-else";
+  ASSERT_TRUE(pub->write(mixed).ok());
+  ++bad;
   EXPECT_TRUE(watch.until([&] { return watch.learner().dropped_samples >= dropped_before + bad; }, 30s))
       << "dropped " << watch.learner().dropped_samples - dropped_before << " of " << bad;
   std::this_thread::sleep_for(1500ms);
