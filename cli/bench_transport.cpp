@@ -324,6 +324,13 @@ int run_bench_transport(int argc, char** argv) {
   if (!json)
     std::printf("%-26s %12.0f samples/s %9.1f MB/s  %s\n", "ddsperf (baseline)", base.per_s, base.mb_per_s,
                 base.ok ? "" : base.error.c_str());
+  // And at the size of one transition: how many transitions/s a bare one-sample-per-transition
+  // stream would move, the other way to read "the same payload size".
+  const size_t one_bytes = batch_wire_bytes(1);
+  const PathResult single = batch > 1 ? measure_ddsperf(domain, *seconds, one_bytes) : base;
+  if (!json && batch > 1)
+    std::printf("%-26s %12.0f samples/s %9.1f MB/s  %s\n", ("ddsperf at " + std::to_string(one_bytes) + " B").c_str(),
+                single.per_s, single.mb_per_s, single.ok ? "" : single.error.c_str());
   struct Spec {
     const char* code;
     const char* label;
@@ -348,8 +355,9 @@ int run_bench_transport(int argc, char** argv) {
   const double cc = rate.count("cc") ? rate["cc"] : 0;
   // Samples against samples of the same size.
   const double ratio_cc = base.per_s > 0 ? cc / batch / base.per_s : 0;
+  const double ratio_cc_single = single.per_s > 0 ? cc / single.per_s : 0;  // transitions against samples
   const double bytes_ratio = wire_bytes / static_cast<double>(kNaiveTransitionBytes);
-  bool all_ok = base.ok;
+  bool all_ok = base.ok && single.ok;
   for (const auto& pr : results) all_ok = all_ok && pr.ok;
   if (json) {
     std::printf(
@@ -367,9 +375,14 @@ int run_bench_transport(int argc, char** argv) {
           pr.ok ? "true" : "false", base.per_s > 0 ? pr.per_s / batch / base.per_s : 0, cc > 0 ? pr.per_s / cc : 0,
           pr.ok ? "" : (",\"error\":" + json_quote(pr.error)).c_str());
     }
-    std::printf("],\"ratio_cyclone_to_ddsperf\":%.3f}\n", ratio_cc);
+    std::printf(
+        "],\"ratio_cyclone_to_ddsperf\":%.3f,\"ddsperf_one_transition\":{\"sample_bytes\":%zu,\"samples_per_s\":%.1f,"
+        "\"ok\":%s},\"ratio_cyclone_transitions_to_ddsperf_one_transition\":%.3f}\n",
+        ratio_cc, one_bytes, single.per_s, single.ok ? "true" : "false", ratio_cc_single);
   } else {
-    std::printf("\ncyclone / ddsperf (samples/s): %.2f (target >= 0.80)\n", ratio_cc);
+    std::printf("\ncyclone / ddsperf (samples/s, same sample size): %.2f (target >= 0.80)\n", ratio_cc);
+    if (batch > 1)
+      std::printf("cyclone transitions/s / ddsperf samples/s at one transition's size: %.2f\n", ratio_cc_single);
     for (const char* code : {"ff", "cf", "fc"})
       if (rate.count(code) && cc > 0) std::printf("%s / cyclone: %.2f (target >= 0.50)\n", code, rate[code] / cc);
     std::printf("bytes per transition / naive: %.3f (target <= 0.25)\n", bytes_ratio);

@@ -31,8 +31,10 @@
            pianola's writers flush after every write except inside Publisher::write_batch, so a
            single write is still sent at once. -->
       <WriteBatch>true</WriteBatch>
+      <!-- Up to 4 MB unacknowledged per writer (default 500 kB; the readers' socket buffers are 4 MB):
+           at 2 MB a writer of 50 KB batches waited for acknowledgements half the time. -->
       <Watermarks>
-        <WhcHigh>2MB</WhcHigh>
+        <WhcHigh>4MB</WhcHigh>
       </Watermarks>
     </Internal>
   </Domain>
