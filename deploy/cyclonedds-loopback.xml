@@ -31,10 +31,11 @@
            pianola's writers flush after every write except inside Publisher::write_batch, so a
            single write is still sent at once. -->
       <WriteBatch>true</WriteBatch>
-      <!-- Up to 4 MB unacknowledged per writer (default 500 kB; the readers' socket buffers are 4 MB):
-           at 2 MB a writer of 50 KB batches waited for acknowledgements half the time. -->
+      <!-- Up to 3 MB unacknowledged per writer (default 500 kB), under the readers' 4 MB socket
+           buffers: at 2 MB a writer of 50 KB batches waited for acknowledgements half the time; at
+           4 MB a writer without a window of its own (ddsperf) overran its reader now and then. -->
       <Watermarks>
-        <WhcHigh>4MB</WhcHigh>
+        <WhcHigh>3MB</WhcHigh>
       </Watermarks>
     </Internal>
   </Domain>
