@@ -36,10 +36,8 @@ using RejectFn = std::function<void(const std::string& reason, const std::string
 class RawWriter {
  public:
   virtual ~RawWriter() = default;
-  // Writes one sample. With `more` set the backend may hold the sample back to pack it with the
-  // writes that follow into fewer network messages (Cyclone's write batching); a write with `more`
-  // unset sends everything held back, and so does a write that fails.
-  virtual Status write(const void* plain, bool more) = 0;
+  // Writes one sample; it has been handed to the transport when this returns.
+  virtual Status write(const void* plain) = 0;
   virtual int matched_readers() const = 0;
   // Waits until every matched reliable reader has acknowledged everything written; false on timeout.
   virtual bool wait_for_acks(double timeout_s) = 0;

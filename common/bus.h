@@ -15,7 +15,6 @@
 #include <chrono>
 #include <functional>
 #include <memory>
-#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -41,17 +40,7 @@ class Publisher {
   // the profile's max_blocking_s, then return a timeout Status.
   Status write(const T& sample) {
     PIANOLA_CHECK(raw_ != nullptr, "write on an empty Publisher");
-    return raw_->write(&sample, false);
-  }
-  // Writes samples[0..n) in order, as write() would one by one, but lets the backend pack them into
-  // as few network messages as it can (Cyclone: up to MaxMessageSize per message); all of them have
-  // been handed to the transport when it returns. Stops at the first failing write and returns its
-  // Status; the samples before it were sent.
-  Status write_batch(std::span<const T> samples) {
-    PIANOLA_CHECK(raw_ != nullptr, "write on an empty Publisher");
-    for (size_t i = 0; i < samples.size(); ++i)
-      if (Status st = raw_->write(&samples[i], i + 1 < samples.size()); !st.ok()) return st;
-    return Status::success();
+    return raw_->write(&sample);
   }
   int matched_readers() const { return raw_ ? raw_->matched_readers() : 0; }
   // Waits until every matched reliable reader has acknowledged every sample written so far (so a

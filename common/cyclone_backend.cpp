@@ -48,7 +48,7 @@ void apply(const QosSpec& s, dds_qos_t* q) {
 // Per-type operations, instantiated for every message type.
 struct TypeOps {
   const dds_topic_descriptor_t* descriptor;
-  Status (*write)(dds_entity_t writer, const void* plain, bool more);
+  Status (*write)(dds_entity_t writer, const void* plain);
   // Takes everything available, decoding each sample into a plain message for `fn`.
   void (*drain)(dds_entity_t reader, const RawSampleFn& fn, const RejectFn& reject);
 };
@@ -61,16 +61,16 @@ std::string writer_name(dds_entity_t reader, dds_instance_handle_t publication) 
   return name;
 }
 
-// With Internal/WriteBatch on (the loopback config), dds_write only queues the sample in the
-// writer's message and dds_write_flush sends it; without it dds_write sends and the flush is a no-op.
+// With Internal/WriteBatch on (deploy/'s configs), dds_write only queues the sample in the writer's
+// message and dds_write_flush sends it; without it dds_write sends and the flush is a no-op.
 template <class T>
-Status write_impl(dds_entity_t writer, const void* plain, bool more) {
+Status write_impl(dds_entity_t writer, const void* plain) {
   using W = typename cyclone::Wire<T>::type;
   W w{};
   cyclone::Arena arena;
   cyclone::to_wire(*static_cast<const T*>(plain), w, arena);
   const dds_return_t rc = dds_write(writer, &w);
-  if (!more || rc < 0) dds_write_flush(writer);
+  dds_write_flush(writer);
   if (rc == DDS_RETCODE_TIMEOUT)
     return timeout_error("write blocked past max_blocking_time: the readers are not keeping up");
   if (rc < 0) return dds_error("dds_write", rc);
@@ -108,7 +108,7 @@ class CycloneWriter final : public RawWriter {
  public:
   CycloneWriter(dds_entity_t writer, const TypeOps& ops) : writer_(writer), ops_(ops) {}
   ~CycloneWriter() override { dds_delete(writer_); }
-  Status write(const void* plain, bool more) override { return ops_.write(writer_, plain, more); }
+  Status write(const void* plain) override { return ops_.write(writer_, plain); }
   bool wait_for_acks(double timeout_s) override {
     return dds_wait_for_acks(writer_, static_cast<dds_duration_t>(timeout_s * 1e9)) == DDS_RETCODE_OK;
   }

@@ -152,7 +152,7 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
     if (w_ != nullptr) pub_->delete_datawriter(w_);
   }
   void attach(fd::DataWriter* w) { w_ = w; }
-  Status write(const void* plain, bool /*more*/) override {  // synchronous: each write is sent now
+  Status write(const void* plain) override {  // synchronous: each write is sent now
     // Taken before the write: a reader that matches during it is confirmed by the next one.
     const bool confirm = handshake_ && new_reader_.exchange(false, std::memory_order_acq_rel);
     // Fast DDS 2.9 may end a write blocked on a full keep-all history with RETCODE_TIMEOUT long

@@ -27,9 +27,9 @@
     </Discovery>
     <Internal>
       <SocketReceiveBufferSize min="default" max="4MB"/>
-      <!-- Pack consecutive writes into one message of up to MaxMessageSize (what ddsperf does).
-           pianola's writers flush after every write except inside Publisher::write_batch, so a
-           single write is still sent at once. -->
+      <!-- Lets a writer pack consecutive writes into one message until it flushes. pianola's
+           writers flush after every write (a TransitionBatch already fills a message); it stays on
+           because the ddsperf baseline of `pianola bench transport` was measured with it. -->
       <WriteBatch>true</WriteBatch>
       <!-- Up to 3 MB unacknowledged per writer (default 500 kB), under the readers' 4 MB socket
            buffers: at 2 MB a writer of 50 KB batches waited for acknowledgements half the time; at
