@@ -143,11 +143,16 @@ TEST_P(Delivery, TransitionBatchesArriveWholeAndInOrderAndTheStreamProbeIsNeverS
   auto pub = wbus->publisher<TransitionBatch>(topic, qos);
   ASSERT_TRUE(pub.ok()) << pub.status().message();
   ASSERT_TRUE(pub->wait_for_readers(1, std::chrono::seconds(20)));
+  // Both sides matched, as in the tests above: a volatile stream may lose what is written before
+  // the reader has matched the writer (platform notes). The Fast DDS writer still opens the stream
+  // with its probe, since its first write after a match is the confirmed one.
+  ASSERT_TRUE(sub->wait_for_writers(1, std::chrono::seconds(20)));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
   TransitionBatch b;
   b.job_id = "job-a";
   b.actor_id = "actor-1";
   b.transitions.resize(kSteps);
-  for (uint32_t i = 0; i < kBatches; ++i) {  // written at once: the first batches race the match
+  for (uint32_t i = 0; i < kBatches; ++i) {
     for (uint32_t k = 0; k < kSteps; ++k) b.transitions[k] = step_transition(i * kSteps + k);
     Status st = pub->write(b);
     ASSERT_TRUE(st.ok()) << "batch " << i << ": " << st.message();
