@@ -155,9 +155,6 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
   Status write(const void* plain) override {  // synchronous: each write is sent now
     // Taken before the write: a reader that matches during it is confirmed by the next one.
     const bool confirm = handshake_ && new_reader_.exchange(false, std::memory_order_acq_rel);
-    // Fast DDS 2.9 may end a write blocked on a full keep-all history with RETCODE_TIMEOUT long
-    // before max_blocking_time (seen after 10-25 ms): a wake-up on an acknowledgement that freed
-    // nothing yet. The sample was not added, so it is written again until max_blocking_time is over.
     if (const void* probe = confirm ? ops_.probe() : nullptr) {
       if (Status st = write_now(probe); !st.ok()) {
         new_reader_.store(true, std::memory_order_release);
@@ -173,6 +170,9 @@ class FastWriter final : public RawWriter, public fd::DataWriterListener {
     if (confirm) await_new_reader();
     return Status::success();
   }
+  // Fast DDS 2.9 may end a write blocked on a full keep-all history with RETCODE_TIMEOUT long
+  // before max_blocking_time (seen after 10-25 ms): a wake-up on an acknowledgement that freed
+  // nothing yet. The sample was not added, so it is written again until max_blocking_time is over.
   Status write_now(const void* plain) {
     const auto deadline = std::chrono::steady_clock::now() + max_blocking_duration_;
     ReturnCode_t rc = ops_.write(w_, plain);

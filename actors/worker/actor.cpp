@@ -202,11 +202,13 @@ Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
       ++env_steps;
       ++tel_steps;
       if (!eval) {
-        if (batch.transitions.size() <= pending) batch.transitions.emplace_back();
+        if (batch.transitions.size() <= pending) {  // a new element: the job's constant fields once
+          Transition& fresh = batch.transitions.emplace_back();
+          fresh.job_id = spec.job_id;
+          fresh.actor_id = o.actor_id;
+          fresh.clip_index = spec.clip_spec.index;
+        }
         Transition& tr = batch.transitions[pending++];
-        tr.job_id = spec.job_id;
-        tr.actor_id = o.actor_id;
-        tr.clip_index = spec.clip_spec.index;
         tr.episode = episode;
         tr.step = static_cast<uint32_t>(t);
         tr.policy_version = version;
