@@ -115,6 +115,8 @@ Result<Broadphase> parse_broadphase(const std::string& name) {
 std::optional<std::string> broadphase_unsupported(const mjModel* m) {
   if (m->npair > 0) return "the model defines " + std::to_string(m->npair) + " explicit <pair>s of its own";
   if (m->opt.enableflags & mjENBL_OVERRIDE) return std::string("the model overrides contact parameters globally");
+  if (m->opt.collision == mjCOL_PAIR)
+    return std::string("the model collides explicit <pair>s only (option collision=\"predefined\")");
   if (m->nbody >= (1 << 15) || m->ngeom >= (1 << 16)) return std::string("the model has too many bodies or geoms");
   return std::nullopt;
 }
@@ -177,10 +179,9 @@ ContactBroadphase::ContactBroadphase(const mjModel* plain, const mjModel* pool) 
 void ContactBroadphase::use_own_pipeline(bool own) {
   if (own == own_pipeline_) return;
   own_pipeline_ = own;
-  for (int g : geom_) {
-    model_->geom_contype[g] = own ? plain_->geom_contype[g] : 0;
-    model_->geom_conaffinity[g] = own ? plain_->geom_conaffinity[g] : 0;
-  }
+  // Explicit pairs only: MuJoCo's own broadphase (bounding boxes of every body, sorted and swept:
+  // about 5 % of a physics step here) is skipped, and the pool's pairs are collided in pool order.
+  model_->opt.collision = own ? plain_->opt.collision : mjCOL_PAIR;
 }
 
 void ContactBroadphase::choose_axis(const mjData* d) {

@@ -164,6 +164,22 @@ TEST(Broadphase, EnvChoosesTheBroadphaseFromTheSceneConfig) {
   EXPECT_GT(fast.broadphase()->stats().passes, 10u * static_cast<uint64_t>(plain.t()));
 }
 
+TEST(Broadphase, NamesWhatAModelDoesThatItCannotReproduce) {
+  auto scene = make_scene(SceneConfig{});
+  ASSERT_TRUE(scene);
+  ModelPtr m(mj_copyModel(nullptr, scene->m()));
+  EXPECT_FALSE(broadphase_unsupported(m.get()).has_value());
+  m->opt.collision = mjCOL_PAIR;  // explicit pairs only: the scene has none, so nothing collides
+  const auto pairs_only = broadphase_unsupported(m.get());
+  ASSERT_TRUE(pairs_only.has_value());
+  EXPECT_NE(pairs_only->find("predefined"), std::string::npos) << *pairs_only;
+  m->opt.collision = mjCOL_ALL;
+  m->opt.enableflags |= mjENBL_OVERRIDE;
+  const auto override_flag = broadphase_unsupported(m.get());
+  ASSERT_TRUE(override_flag.has_value());
+  EXPECT_NE(override_flag->find("overrides"), std::string::npos) << *override_flag;
+}
+
 TEST(Broadphase, ParsesItsNames) {
   EXPECT_EQ(*parse_broadphase("pianola"), Broadphase::kPianola);
   EXPECT_EQ(*parse_broadphase("mujoco"), Broadphase::kMujoco);
