@@ -22,15 +22,15 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kUsage =
     "usage: pianola bench env [--seconds S] [--song NAME] [--hand NAME] [--reward ot|none]\n"
     "                         [--policy random|smooth] [--no-hand-collisions] [--broadphase pianola|mujoco]\n"
-    "                         [--json]\n"
+    "                         [--actuation sparse|mujoco] [--json]\n"
     "\n"
     "Steps the piano env with seeded uniform random actions on one core and, alternating with it in\n"
     "rounds, the same model with raw MuJoCo (10 x mj_step per control step, the same controls, no\n"
     "task). Prints env and raw control steps/s, their ratio, and the env's own split between physics\n"
     "and task work. Targets: task work <= 3 %% of physics, env >= 800 control steps/s.\n"
-    "The env steps with pianola's contact broadphase and gravity compensation as joint forces\n"
-    "(actors/env/broadphase.h, gravcomp.h; the same contacts as MuJoCo's, bit for bit); the raw loop\n"
-    "is MuJoCo 2.2.2 as is, with the hands' weight held up through xfrc_applied.\n";
+    "The env steps with pianola's contact broadphase, sparse actuation and gravity compensation as\n"
+    "joint forces (actors/env/physics.h, broadphase.h, actuation.h, gravcomp.h; MuJoCo's results bit\n"
+    "for bit); the raw loop is MuJoCo 2.2.2 as is, with the hands' weight held up through xfrc_applied.\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"seconds", true, "total measuring time (default 6)"},
@@ -40,6 +40,7 @@ const std::vector<FlagSpec> kFlags = {
     {"policy", true, "random (uniform actions, worst case) or smooth (low-pass random walk; default random)"},
     {"no-hand-collisions", false, "hands touch only the piano (RoboPianist's disable_hand_collisions)"},
     {"broadphase", true, "the env's contact broadphase: pianola (default) or mujoco (MuJoCo's own)"},
+    {"actuation", true, "the env's transmission and actuation: sparse (default) or mujoco (MuJoCo's dense stages)"},
     {"json", false, "print one JSON object"},
     {"help", false, "show this help"},
 };
@@ -72,6 +73,10 @@ int bench_env_main(int argc, char** argv) {
   auto broadphase = env::parse_broadphase(args->get_or("broadphase", "pianola"));
   if (!broadphase.ok()) return fail(broadphase.status().with_context("--broadphase"));
   sc.broadphase = *broadphase;
+  const std::string actuation = args->get_or("actuation", "sparse");
+  if (actuation != "sparse" && actuation != "mujoco")
+    return fail(invalid_argument("--actuation must be sparse or mujoco"));
+  sc.sparse_actuation = actuation == "sparse";
   const std::string policy = args->get_or("policy", "random");
   if (policy != "random" && policy != "smooth") return fail(invalid_argument("--policy must be random or smooth"));
   auto scene = env::build_scene(sc);
@@ -166,16 +171,20 @@ int bench_env_main(int argc, char** argv) {
                                 ? static_cast<double>(bp->stats().candidates) / static_cast<double>(bp->stats().passes)
                                 : 0;
   const std::string bp_name(env::broadphase_name(bp ? env::Broadphase::kPianola : env::Broadphase::kMujoco));
+  const env::Physics& physics = penv.physics();
+  const std::string actuation_ran = physics.actuation() ? "sparse" : "mujoco";
   if (args->has("json")) {
     std::printf(
         "{\"song\":\"%s\",\"hand\":\"%s\",\"reward\":\"%s\",\"policy\":\"%s\",\"hand_collisions\":%s,\"control_steps\":"
         "%ld,\"env_steps_per_s\":%.1f,"
         "\"raw_steps_per_s\":%.1f,\"env_over_raw\":%.4f,\"task_over_physics\":%.4f,\"task_us_per_step\":%.2f,"
         "\"broadphase\":\"%s\",\"candidate_pairs_per_physics_step\":%.2f,\"broadphase_fallbacks\":%llu,"
+        "\"actuation\":\"%s\","
         "\"targets\":{\"task_over_physics_max\":0.03,\"env_steps_per_s_min\":800}}\n",
         song_name.c_str(), sc.hand.c_str(), args->get_or("reward", "ot").c_str(), policy.c_str(),
         sc.hand_collisions ? "true" : "false", env_steps, env_rate, raw_rate, env_rate / raw_rate, task_share, task_us,
-        bp_name.c_str(), candidates, static_cast<unsigned long long>(bp ? bp->stats().fallbacks : 0));
+        bp_name.c_str(), candidates, static_cast<unsigned long long>(bp ? bp->stats().fallbacks : 0),
+        actuation_ran.c_str());
   } else {
     std::printf("song %s, hand %s%s, reward %s, %s policy, %ld control steps each, one core\n", song_name.c_str(),
                 sc.hand.c_str(), sc.hand_collisions ? "" : " (no hand-hand collisions)",
@@ -189,6 +198,13 @@ int bench_env_main(int argc, char** argv) {
                   candidates, static_cast<unsigned long long>(bp->stats().fallbacks));
     } else {
       std::printf("broadphase:       mujoco (MuJoCo 2.2.2's own)\n");
+    }
+    if (physics.actuation()) {
+      std::printf("actuation:        sparse, %d moment nonzeros of %d\n", physics.actuation()->nonzeros(),
+                  m->nu * m->nv);
+    } else {
+      std::printf("actuation:        mujoco (MuJoCo 2.2.2's dense stages)%s%s\n",
+                  physics.actuation_note().empty() ? "" : ": ", physics.actuation_note().c_str());
     }
   }
   return 0;

@@ -70,6 +70,10 @@ int run_env(int argc, char** argv) {
   const auto& sp = *scene;
   const std::string broadphase = sp->pair_pool ? "pianola (" + std::to_string(sp->pair_pool->npair) + "-pair pool)"
                                                : "mujoco: " + sp->broadphase_note;
+  const env::Physics& physics = penv.physics();
+  const std::string actuation = physics.actuation() ? "sparse (" + std::to_string(physics.actuation()->nonzeros()) +
+                                                          " moment nonzeros of " + std::to_string(d.nu * d.nv) + ")"
+                                                    : "mujoco: " + physics.actuation_note();
   if (args->has("json")) {
     std::string j = "{\"hand\":" + json_quote(sc.hand) + ",\"observation\":" + std::to_string(d.observation) +
                     ",\"action\":" + std::to_string(d.action) + ",\"state\":" + std::to_string(d.state) +
@@ -77,7 +81,7 @@ int run_env(int argc, char** argv) {
                     ",\"nv\":" + std::to_string(d.nv) + ",\"nu\":" + std::to_string(d.nu) +
                     ",\"nbody\":" + std::to_string(d.nbody) + ",\"ngeom\":" + std::to_string(d.ngeom) +
                     ",\"physics_dt\":" + std::to_string(sc.physics_dt) + ",\"substeps\":10" +
-                    ",\"broadphase\":" + json_quote(broadphase);
+                    ",\"broadphase\":" + json_quote(broadphase) + ",\"actuation\":" + json_quote(actuation);
     auto segs = [&j](const char* key, const Segment* s, int n) {
       j += std::string(",\"") + key + "\":[";
       for (int i = 0; i < n; ++i) {
@@ -111,7 +115,8 @@ int run_env(int argc, char** argv) {
   std::printf("model: nq %d, nv %d, nu %d (sustain is not a MuJoCo actuator), %d bodies, %d geoms\n", d.nq, d.nv, d.nu,
               d.nbody, d.ngeom);
   std::printf("timing: physics %.4f s x 10 substeps = control %.3f s\n", sc.physics_dt, sc.physics_dt * 10);
-  std::printf("contact broadphase: %s\n\nobservation layout:\n", broadphase.c_str());
+  std::printf("contact broadphase: %s\n", broadphase.c_str());
+  std::printf("actuation: %s\n\nobservation layout:\n", actuation.c_str());
   for (const auto& s : obs) std::printf("  [%4d, %4d)  %s\n", s.begin, s.begin + s.size, s.name);
   std::printf("action layout (each in [-1, 1], rescaled to the actuator's ctrlrange):\n");
   for (const auto& s : act) std::printf("  [%4d, %4d)  %s\n", s.begin, s.begin + s.size, s.name);

@@ -359,41 +359,4 @@ void ContactBroadphase::write_pair(int k, int g1, int g2) {
   f[3] = f[4] = friction[2];  // rolling
 }
 
-void ContactBroadphase::step1(mjData* d) {
-  // mj_step1 of MuJoCo 2.2.2 with this broadphase between the inertia and collision stages of
-  // mj_fwdPosition (the test compares it with mj_step1 bit by bit).
-  mjModel* m = model_.get();
-  mj_checkPos(m, d);
-  mj_checkVel(m, d);
-  mj_kinematics(m, d);
-  mj_comPos(m, d);
-  mj_camlight(m, d);
-  mj_tendon(m, d);
-  mj_crb(m, d);
-  mj_factorM(m, d);
-  prepare(d);
-  mj_collision(m, d);
-  mj_makeConstraint(m, d);
-  mj_transmission(m, d);
-  mj_projectConstraint(m, d);
-  mj_sensorPos(m, d);
-  mj_energyPos(m, d);
-  mj_fwdVelocity(m, d);
-  mj_sensorVel(m, d);
-  mj_energyVel(m, d);
-  if (mjcb_control) mjcb_control(m, d);
-}
-
-void ContactBroadphase::step(mjData* d) {
-  mj_step2(model_.get(), d);
-  step1(d);
-}
-
-void ContactBroadphase::forward(mjData* d) {
-  // Poses first, then mj_forward, which recomputes the same poses and collides the prepared pairs.
-  mj_kinematics(model_.get(), d);
-  prepare(d);
-  mj_forward(model_.get(), d);
-}
-
 }  // namespace pianola::env

@@ -60,13 +60,13 @@ class ContactBroadphase {
   const mjModel* model() const { return model_.get(); }
   int capacity() const { return capacity_; }
 
-  // mj_step2 then mj_step1 (dm_control's substep order), with this broadphase.
-  void step(mjData* d);
-  // mj_forward with this broadphase.
-  void forward(mjData* d);
+  // Finds the candidate pairs at d's current geom poses (mj_kinematics must have run) and writes
+  // them into model()'s pool, or switches model() to MuJoCo's own pipeline for this pass if they
+  // do not fit. Physics (physics.h) calls it between mj_factorM and mj_collision.
+  void prepare(const mjData* d);
 
   struct Stats {
-    uint64_t passes = 0;      // collision passes (one per step1 or forward)
+    uint64_t passes = 0;      // collision passes (prepare calls)
     uint64_t candidates = 0;  // pairs handed to MuJoCo's near phase, summed over passes
     uint64_t fallbacks = 0;   // passes with more candidates than the pool: MuJoCo's own pipeline ran
     int max_candidates = 0;
@@ -74,9 +74,6 @@ class ContactBroadphase {
   const Stats& stats() const { return stats_; }
 
  private:
-  void step1(mjData* d);
-  // Finds the candidate pairs at d's current geom poses and writes them into the pool.
-  void prepare(const mjData* d);
   void choose_axis(const mjData* d);
   void write_pair(int slot, int g1, int g2);
   void use_own_pipeline(bool own);

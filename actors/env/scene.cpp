@@ -135,6 +135,7 @@ Result<std::shared_ptr<const Scene>> build_scene(const SceneConfig& config) {
       scene->pair_pool = std::move(pool).value();
     }
   }
+  scene->sparse_actuation = config.sparse_actuation;
   scene->action_dim = static_cast<int>(scene->hands[0].actuators.size() + scene->hands[1].actuators.size()) + 1;
   return std::shared_ptr<const Scene>(std::move(scene));
 }

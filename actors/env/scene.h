@@ -25,6 +25,9 @@ struct SceneConfig {
   // fraction of the cost; mujoco runs mj_step1 as is.
   Broadphase broadphase = Broadphase::kPianola;
   int pair_pool = 256;  // candidate pairs one physics step may hand MuJoCo; more falls back to MuJoCo's own
+  // Transmission and actuation on the moment matrix's nonzeros (actors/env/actuation.h): the same
+  // values bit for bit; false runs MuJoCo's dense stages as they are.
+  bool sparse_actuation = true;
 };
 
 // Indices into the compiled model for one hand.
@@ -49,6 +52,7 @@ struct Scene {
   // null with Broadphase::kMujoco or when the model can't use it (broadphase_note says why).
   ModelPtr pair_pool;
   std::string broadphase_note;
+  bool sparse_actuation = true;  // SceneConfig::sparse_actuation (Physics checks the model allows it)
 
   const mjModel* m() const { return model.get(); }
 };

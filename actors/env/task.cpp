@@ -49,7 +49,7 @@ PianoEnv::PianoEnv(std::shared_ptr<const Scene> scene, const TaskConfig& config)
   PIANOLA_CHECK(scene_ != nullptr);
   PIANOLA_CHECK(validate(config_).ok(), "TaskConfig must be validated before constructing PianoEnv");
   const mjModel* m = scene_->m();
-  if (scene_->pair_pool) broadphase_ = std::make_unique<ContactBroadphase>(m, scene_->pair_pool.get());
+  physics_ = std::make_unique<Physics>(m, scene_->pair_pool.get(), scene_->sparse_actuation);
   data_.reset(mj_makeData(m));
   PIANOLA_CHECK(data_ != nullptr);
   obs_dim_ = kGoalDim + kPianoKeys + 1 + 30 +
@@ -80,11 +80,7 @@ void PianoEnv::reset(std::shared_ptr<const music::NoteTrajectory> trajectory) {
   const mjModel* m = scene_->m();
   mjData* d = data_.get();
   mj_resetData(m, d);
-  if (broadphase_) {
-    broadphase_->forward(d);
-  } else {
-    mj_forward(m, d);
-  }
+  physics_->forward(d);
   // Each hand body's weight held up (MuJoCo 2.2.2 has no gravcomp): joint forces for the next step.
   if (gravcomp_) gravcomp_->apply(m, d);
   t_ = 0;
@@ -197,12 +193,7 @@ StepResult PianoEnv::step(std::span<const float> action) {
 
   const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < config_.substeps; ++i) {
-    if (broadphase_) {
-      broadphase_->step(d);
-    } else {
-      mj_step2(m, d);
-      mj_step1(m, d);
-    }
+    physics_->step(d);
     if (gravcomp_) gravcomp_->apply(m, d);
   }
   const auto t1 = std::chrono::steady_clock::now();

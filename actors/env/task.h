@@ -30,6 +30,7 @@
 #include "actors/env/assignment.h"
 #include "actors/env/gravcomp.h"
 #include "actors/env/metrics.h"
+#include "actors/env/physics.h"
 #include "actors/env/scene.h"
 #include "actors/music/trajectory.h"
 #include "common/messages.h"
@@ -112,8 +113,10 @@ class PianoEnv {
     uint64_t steps = 0;
   };
   const Profile& profile() const { return profile_; }
-  // Null when the scene uses MuJoCo's own broadphase.
-  const ContactBroadphase* broadphase() const { return broadphase_.get(); }
+  // How the substeps run (actors/env/physics.h): its broadphase() is null when the scene uses
+  // MuJoCo's own, its actuation() empty when MuJoCo's dense actuation runs.
+  const Physics& physics() const { return *physics_; }
+  const ContactBroadphase* broadphase() const { return physics_->broadphase(); }
 
   const Scene& scene() const { return *scene_; }
   const mjData* data() const { return data_.get(); }
@@ -128,7 +131,7 @@ class PianoEnv {
 
   std::shared_ptr<const Scene> scene_;
   TaskConfig config_;
-  std::unique_ptr<ContactBroadphase> broadphase_;
+  std::unique_ptr<Physics> physics_;
   DataPtr data_;
   std::shared_ptr<const music::NoteTrajectory> trajectory_;
   int obs_dim_ = 0;

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "actors/env/physics.h"
 #include "actors/env/scene.h"
 #include "actors/env/task.h"
 #include "actors/music/builtin.h"
@@ -52,15 +53,16 @@ struct Tally {
   long contacts = 0, key_contacts = 0, hand_hand = 0;
 };
 
-// Steps `fast` with the broadphase and a twin with mj_step2/mj_step1 under the same seeded random
-// controls; after every physics step, MuJoCo's own collision pass on a copy of the fast state must
-// give the same contacts, and the twins must stay bit-identical.
-Tally run_twins(const Scene& scene, ContactBroadphase& bp, int physics_steps, uint64_t seed) {
+// Steps `fast` with Physics (the broadphase, and sparse actuation unless turned off) and a twin
+// with mj_step2/mj_step1 under the same seeded random controls; after every physics step, MuJoCo's
+// own collision pass on a copy of the fast state must give the same contacts, and the twins must
+// stay bit-identical.
+Tally run_twins(const Scene& scene, Physics& physics, int physics_steps, uint64_t seed) {
   const mjModel* m = scene.m();
   DataPtr fast(mj_makeData(m)), twin(mj_makeData(m)), check(mj_makeData(m));
   compensate_gravity(scene, fast.get());
   compensate_gravity(scene, twin.get());
-  bp.forward(fast.get());
+  physics.forward(fast.get());
   mj_forward(m, twin.get());
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -72,14 +74,15 @@ Tally run_twins(const Scene& scene, ContactBroadphase& bp, int physics_steps, ui
         fast->ctrl[a] = twin->ctrl[a] = lo + (hi - lo) * u(rng);
       }
     }
-    bp.step(fast.get());
+    physics.step(fast.get());
     mj_step2(m, twin.get());
     mj_step1(m, twin.get());
     mj_copyData(check.get(), m, fast.get());
     mj_fwdPosition(m, check.get());
     EXPECT_TRUE(same_contacts(fast.get(), check.get())) << "physics step " << step;
     EXPECT_TRUE(same_contacts(fast.get(), twin.get())) << "physics step " << step;
-    if (!same_bits(fast->qpos, twin->qpos, m->nq) || !same_bits(fast->qvel, twin->qvel, m->nv)) {
+    if (!same_bits(fast->qpos, twin->qpos, m->nq) || !same_bits(fast->qvel, twin->qvel, m->nv) ||
+        !same_bits(fast->qacc, twin->qacc, m->nv) || !same_bits(fast->qfrc_actuator, twin->qfrc_actuator, m->nv)) {
       ADD_FAILURE() << "state differs from mj_step2/mj_step1 after physics step " << step;
       break;
     }
@@ -97,13 +100,14 @@ Tally run_twins(const Scene& scene, ContactBroadphase& bp, int physics_steps, ui
 TEST(Broadphase, SameContactsAndTrajectoryAsMujocoUnderRandomPlay) {
   auto scene = make_scene(SceneConfig{});
   ASSERT_TRUE(scene && scene->pair_pool);
-  ContactBroadphase bp(scene->m(), scene->pair_pool.get());
-  const Tally t = run_twins(*scene, bp, 3000, 7);
+  Physics physics(scene->m(), scene->pair_pool.get(), true);
+  ASSERT_NE(physics.broadphase(), nullptr);
+  const Tally t = run_twins(*scene, physics, 3000, 7);
   // The run must exercise what it checks: hands on keys and fingers against each other.
   EXPECT_GT(t.key_contacts, 300);
   EXPECT_GT(t.hand_hand, 1000);
   // And the culling must be doing its job: MuJoCo 2.2.2 sends ~1,000 pairs a step to its near phase.
-  const auto& s = bp.stats();
+  const auto& s = physics.broadphase()->stats();
   EXPECT_EQ(s.fallbacks, 0u);
   EXPECT_LT(static_cast<double>(s.candidates) / static_cast<double>(s.passes), 100.0);
   EXPECT_GE(static_cast<double>(s.candidates), static_cast<double>(t.contacts) / 8.0);  // box-box gives <= 8 per pair
@@ -114,8 +118,8 @@ TEST(Broadphase, SameAsMujocoWithoutHandCollisions) {
   config.hand_collisions = false;
   auto scene = make_scene(config);
   ASSERT_TRUE(scene && scene->pair_pool);
-  ContactBroadphase bp(scene->m(), scene->pair_pool.get());
-  const Tally t = run_twins(*scene, bp, 1500, 11);
+  Physics physics(scene->m(), scene->pair_pool.get(), true);
+  const Tally t = run_twins(*scene, physics, 1500, 11);
   EXPECT_GT(t.key_contacts, 100);
   EXPECT_EQ(t.hand_hand, 0);
 }
@@ -125,9 +129,11 @@ TEST(Broadphase, AFullPoolFallsBackToMujocoWithTheSameResult) {
   config.pair_pool = 3;
   auto scene = make_scene(config);
   ASSERT_TRUE(scene && scene->pair_pool);
-  ContactBroadphase bp(scene->m(), scene->pair_pool.get());
+  Physics physics(scene->m(), scene->pair_pool.get(), false);  // MuJoCo's own actuation, too
+  ASSERT_FALSE(physics.actuation().has_value());
+  const ContactBroadphase& bp = *physics.broadphase();
   EXPECT_EQ(bp.capacity(), 3);
-  run_twins(*scene, bp, 1000, 3);
+  run_twins(*scene, physics, 1000, 3);
   EXPECT_GT(bp.stats().fallbacks, 0u);
   EXPECT_LT(bp.stats().fallbacks, bp.stats().passes);  // and some passes fit
 }
