@@ -253,7 +253,12 @@ void ContactBroadphase::prepare(const mjData* d) {
         continue;
       }
       ++k;
-      if (!allowed[b.index] || a.lo1 > b.hi1 || b.lo1 > a.hi1 || a.lo2 > b.hi2 || b.lo2 > a.hi2) continue;
+      // Evaluated whole, without branches: each comparison alone is unpredictable, their
+      // conjunction is mostly false.
+      const unsigned overlap = static_cast<unsigned>(a.lo1 <= b.hi1) & static_cast<unsigned>(b.lo1 <= a.hi1) &
+                               static_cast<unsigned>(a.lo2 <= b.hi2) & static_cast<unsigned>(b.lo2 <= a.hi2) &
+                               static_cast<unsigned>(allowed[b.index]);
+      if (overlap == 0) continue;
       const int j = b.index;
       int g1 = geom_[static_cast<size_t>(i)], g2 = geom_[static_cast<size_t>(j)];
       if (obb_[static_cast<size_t>(i)] && obb_[static_cast<size_t>(j)]) {
