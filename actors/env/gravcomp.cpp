@@ -20,16 +20,23 @@ GravityCompensation::GravityCompensation(const mjModel* m, const std::vector<int
   }
   for (int v = 0; v < m->nv; ++v)
     if (below[static_cast<size_t>(m->dof_bodyid[v])]) dofs_.push_back(v);
+  // Only these bodies' subtree sums are ever nonzero (the piano's 88 keys are not among them).
+  for (int b = 1; b < m->nbody; ++b)
+    if (below[static_cast<size_t>(b)]) bodies_.push_back(b);
 }
 
 void GravityCompensation::apply(const mjModel* m, mjData* d) {
-  const size_t nb = static_cast<size_t>(m->nbody);
-  for (size_t b = 0; b < nb; ++b) {
+  // Subtree sums over the bodies that have compensated bodies below them; their parents are
+  // among them or the world, whose sums nothing reads.
+  for (int body : bodies_) {
+    const size_t b = static_cast<size_t>(body);
     sub_mass_[b] = mass_[b];
     for (int k = 0; k < 3; ++k) sub_moment_[3 * b + k] = mass_[b] * d->xipos[3 * b + k];
   }
-  for (size_t b = nb - 1; b > 0; --b) {
+  for (auto it = bodies_.rbegin(); it != bodies_.rend(); ++it) {
+    const size_t b = static_cast<size_t>(*it);
     const size_t p = static_cast<size_t>(m->body_parentid[b]);
+    if (p == 0) continue;
     sub_mass_[p] += sub_mass_[b];
     for (int k = 0; k < 3; ++k) sub_moment_[3 * p + k] += sub_moment_[3 * b + k];
   }

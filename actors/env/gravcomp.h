@@ -28,6 +28,7 @@ class GravityCompensation {
   std::vector<double> sub_mass_;    // per body, this pass: compensated mass of its subtree
   std::vector<double> sub_moment_;  // per body x 3, this pass: compensated mass-weighted position
   std::vector<int> dofs_;           // dofs with compensated bodies below them
+  std::vector<int> bodies_;         // bodies with compensated bodies in their subtree, ascending
 };
 
 }  // namespace pianola::env
