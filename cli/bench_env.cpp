@@ -27,7 +27,9 @@ constexpr const char* kUsage =
     "Steps the piano env with seeded uniform random actions on one core and, alternating with it in\n"
     "rounds, the same model with raw MuJoCo (10 x mj_step per control step, the same controls, no\n"
     "task). Prints env and raw control steps/s, their ratio, and the env's own split between physics\n"
-    "and task work. Targets: task work <= 3 %% of physics, env >= 800 control steps/s.\n"
+    "and task work, and per 100-step round the range of raw MuJoCo's rate and of env / raw (a machine\n"
+    "whose speed moved during the run shows a wide raw range and a steady ratio). Targets: task work\n"
+    "<= 3 %% of physics, env >= 800 control steps/s.\n"
     "The env steps with pianola's contact broadphase, sparse actuation and gravity compensation as\n"
     "joint forces (actors/env/physics.h, broadphase.h, actuation.h, gravcomp.h; MuJoCo's results bit\n"
     "for bit); the raw loop is MuJoCo 2.2.2 as is, with the hands' weight held up through xfrc_applied.\n";
@@ -147,6 +149,7 @@ int bench_env_main(int argc, char** argv) {
   double env_s = 0, raw_s = 0;
   long env_steps = 0, raw_steps = 0;
   const int kBlock = 100;
+  double raw_round_min = 1e300, raw_round_max = 0, ratio_round_min = 1e300, ratio_round_max = 0;
   const auto deadline = Clock::now() + std::chrono::duration<double>(*seconds);
   while (Clock::now() < deadline) {
     auto t0 = Clock::now();
@@ -154,10 +157,15 @@ int bench_env_main(int argc, char** argv) {
     auto t1 = Clock::now();
     run_raw(kBlock);
     auto t2 = Clock::now();
-    env_s += std::chrono::duration<double>(t1 - t0).count();
-    raw_s += std::chrono::duration<double>(t2 - t1).count();
+    const double de = std::chrono::duration<double>(t1 - t0).count(),
+                 dr = std::chrono::duration<double>(t2 - t1).count();
+    env_s += de;
+    raw_s += dr;
     env_steps += kBlock;
     raw_steps += kBlock;
+    // Per round, to show a machine whose speed moved during the run (the ratio should not).
+    raw_round_min = std::min(raw_round_min, kBlock / dr), raw_round_max = std::max(raw_round_max, kBlock / dr);
+    ratio_round_min = std::min(ratio_round_min, dr / de), ratio_round_max = std::max(ratio_round_max, dr / de);
   }
   const auto& p = penv.profile();
   const double physics_s = p.physics_s - profile0.physics_s, task_s = p.task_s - profile0.task_s;
@@ -179,12 +187,13 @@ int bench_env_main(int argc, char** argv) {
         "%ld,\"env_steps_per_s\":%.1f,"
         "\"raw_steps_per_s\":%.1f,\"env_over_raw\":%.4f,\"task_over_physics\":%.4f,\"task_us_per_step\":%.2f,"
         "\"broadphase\":\"%s\",\"candidate_pairs_per_physics_step\":%.2f,\"broadphase_fallbacks\":%llu,"
-        "\"actuation\":\"%s\","
+        "\"actuation\":\"%s\",\"raw_round_min\":%.1f,\"raw_round_max\":%.1f,\"env_over_raw_round_min\":%.4f,"
+        "\"env_over_raw_round_max\":%.4f,"
         "\"targets\":{\"task_over_physics_max\":0.03,\"env_steps_per_s_min\":800}}\n",
         song_name.c_str(), sc.hand.c_str(), args->get_or("reward", "ot").c_str(), policy.c_str(),
         sc.hand_collisions ? "true" : "false", env_steps, env_rate, raw_rate, env_rate / raw_rate, task_share, task_us,
         bp_name.c_str(), candidates, static_cast<unsigned long long>(bp ? bp->stats().fallbacks : 0),
-        actuation_ran.c_str());
+        actuation_ran.c_str(), raw_round_min, raw_round_max, ratio_round_min, ratio_round_max);
   } else {
     std::printf("song %s, hand %s%s, reward %s, %s policy, %ld control steps each, one core\n", song_name.c_str(),
                 sc.hand.c_str(), sc.hand_collisions ? "" : " (no hand-hand collisions)",
@@ -192,6 +201,8 @@ int bench_env_main(int argc, char** argv) {
     std::printf("env:              %8.1f control steps/s (target >= 800)\n", env_rate);
     std::printf("raw MuJoCo:       %8.1f control steps/s (10 x mj_step, same controls)\n", raw_rate);
     std::printf("env / raw:        %8.3f\n", env_rate / raw_rate);
+    std::printf("per %d-step round: raw %.1f-%.1f control steps/s, env / raw %.3f-%.3f\n", kBlock, raw_round_min,
+                raw_round_max, ratio_round_min, ratio_round_max);
     std::printf("task / physics:   %8.4f  (%.1f us of task work per step; target <= 0.03)\n", task_share, task_us);
     if (bp) {
       std::printf("broadphase:       pianola, %.1f candidate pairs per physics step, %llu fallbacks to MuJoCo's\n",
