@@ -3,7 +3,7 @@
 //
 // Why. MuJoCo 2.2.2 culls geom pairs with body and geom bounding spheres only. In the piano scene a
 // white key's sphere has a 7.6 cm radius and each hand carries 31 boxes, capsules and cylinders, so
-// about 1,000 geom pairs per physics step reach the near phase while 7 of them touch: collision
+// about 1,000 geom pairs per physics step reach the near phase while only a few touch: collision
 // detection is about 60 % of a physics step (`pianola bench env` measures it).
 //
 // How. Every collidable geom gets a world-aligned box from its shape and pose. A sweep along one
