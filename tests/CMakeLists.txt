@@ -52,6 +52,7 @@ pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_schedu
 pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler)
 # cli/: the monitor's model.
 pianola_test(cli_monitor_test 0 cli/monitor_test.cpp LIBS pianola_commands)
+pianola_test(cli_env_info_test 0 cli/env_info_test.cpp)
 # learners and actors working by lease under the scheduler, `pianola up`; kill -9 of scheduler and learner.
 pianola_test(scheduler_lease_fleet_test 67 SERIAL scheduler/lease_fleet_test.cpp LIBS pianola_scheduler)
 
