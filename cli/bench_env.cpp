@@ -30,9 +30,10 @@ constexpr const char* kUsage =
     "and task work, and per 100-step round the range of raw MuJoCo's rate and of env / raw (a machine\n"
     "whose speed moved during the run shows a wide raw range and a steady ratio). Targets: task work\n"
     "<= 3 % of physics, env >= 800 control steps/s.\n"
-    "The env steps with pianola's contact broadphase, sparse actuation and gravity compensation as\n"
-    "joint forces (actors/env/physics.h, broadphase.h, actuation.h, gravcomp.h; MuJoCo's results bit\n"
-    "for bit); the raw loop is MuJoCo 2.2.2 as is, with the hands' weight held up through xfrc_applied.\n";
+    "The env steps with pianola's contact broadphase and sparse actuation (actors/env/physics.h,\n"
+    "broadphase.h, actuation.h; MuJoCo's results bit for bit) and gravity compensation as joint forces\n"
+    "(gravcomp.h; equal to MuJoCo's to 1e-12); the raw loop is MuJoCo 2.2.2 as is, with the hands'\n"
+    "weight held up through xfrc_applied.\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"seconds", true, "total measuring time (default 6)"},
