@@ -69,9 +69,9 @@ SparseActuation::SparseActuation(const mjModel* m) : ctrl_(static_cast<size_t>(m
       for (int w = m->tendon_adr[id]; w < m->tendon_adr[id] + m->tendon_num[id]; ++w)
         dofs.push_back(m->jnt_dofadr[m->wrap_objid[w]]);
       std::sort(dofs.begin(), dofs.end());
-      for (size_t k = 0; k < dofs.size(); ++k) entries_.push_back({i, dofs[k], static_cast<int>(k)});
+      for (size_t k = 0; k < dofs.size(); ++k) entries_.push_back({dofs[k], static_cast<int>(k)});
     } else {
-      entries_.push_back({i, m->jnt_dofadr[id], -1});
+      entries_.push_back({m->jnt_dofadr[id], -1});
     }
     row_adr_.push_back(static_cast<int>(entries_.size()));
   }

@@ -47,10 +47,10 @@ class SparseActuation {
   int nonzeros() const { return static_cast<int>(entries_.size()); }
 
  private:
-  // One moment nonzero: row `actuator`, column `dof`; from a joint (`tendon_nz` < 0, value = gear)
-  // or from a tendon's ten_J nonzero number `tendon_nz` (value = ten_J * gear).
+  // One moment nonzero, in column `dof`; from a joint (`tendon_nz` < 0, value = gear) or from a
+  // tendon's ten_J nonzero number `tendon_nz` (value = ten_J * gear).
   struct Entry {
-    int actuator, dof, tendon_nz;
+    int dof, tendon_nz;
   };
   std::vector<Entry> entries_;  // by actuator, then dof
   std::vector<int> row_adr_;    // nu + 1: entries_ of actuator i are [row_adr_[i], row_adr_[i + 1])

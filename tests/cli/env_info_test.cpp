@@ -1,13 +1,12 @@
 // `pianola env info` and `pianola bench env` as a user runs them: the real binary, its output.
 #include <chrono>
-#include <cstdio>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "common/archive.h"
 #include "common/process.h"
+#include "tests/common/fleet_helpers.h"
 
 namespace pianola {
 namespace {
@@ -53,13 +52,10 @@ TEST(BenchEnv, ReportsWhichPipelineRanAndRejectsAnUnknownActuation) {
   ASSERT_EQ(sparse.rc, 0) << sparse.out;
   EXPECT_TRUE(has(sparse.out, "\"actuation\":\"sparse\"")) << sparse.out;
   EXPECT_TRUE(has(sparse.out, "\"broadphase\":\"mujoco\"")) << sparse.out;
-  const std::string log = ::testing::TempDir() + "/bench_env_bad_actuation.log";
-  std::remove(log.c_str());
+  const std::string log = testing::temp_dir("log") + "/stderr";
   const CliRun bad = pianola({"bench", "env", "--actuation", "dense"}, log);
   EXPECT_NE(bad.rc, 0);
-  const auto bytes = read_file(log);
-  ASSERT_TRUE(bytes.ok()) << bytes.status().message();
-  const std::string err(bytes->begin(), bytes->end());
+  const std::string err = testing::read_text(log);
   EXPECT_TRUE(has(err, "--actuation must be sparse or mujoco")) << err;
 }
 
