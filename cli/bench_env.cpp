@@ -211,13 +211,7 @@ int bench_env_main(int argc, char** argv) {
     } else {
       std::printf("broadphase:       mujoco (MuJoCo 2.2.2's own)\n");
     }
-    if (physics.actuation()) {
-      std::printf("actuation:        sparse, %d moment nonzeros of %d\n", physics.actuation()->nonzeros(),
-                  m->nu * m->nv);
-    } else {
-      std::printf("actuation:        mujoco (MuJoCo 2.2.2's dense stages)%s%s\n",
-                  physics.actuation_note().empty() ? "" : ": ", physics.actuation_note().c_str());
-    }
+    std::printf("actuation:        %s\n", physics.actuation_summary().c_str());
   }
   return 0;
 }

@@ -70,10 +70,7 @@ int run_env(int argc, char** argv) {
   const auto& sp = *scene;
   const std::string broadphase = sp->pair_pool ? "pianola (" + std::to_string(sp->pair_pool->npair) + "-pair pool)"
                                                : "mujoco: " + sp->broadphase_note;
-  const env::Physics& physics = penv.physics();
-  const std::string actuation = physics.actuation() ? "sparse (" + std::to_string(physics.actuation()->nonzeros()) +
-                                                          " moment nonzeros of " + std::to_string(d.nu * d.nv) + ")"
-                                                    : "mujoco: " + physics.actuation_note();
+  const std::string actuation = penv.physics().actuation_summary();
   if (args->has("json")) {
     std::string j = "{\"hand\":" + json_quote(sc.hand) + ",\"observation\":" + std::to_string(d.observation) +
                     ",\"action\":" + std::to_string(d.action) + ",\"state\":" + std::to_string(d.state) +

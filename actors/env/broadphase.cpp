@@ -172,13 +172,10 @@ ContactBroadphase::ContactBroadphase(const mjModel* plain, const mjModel* pool) 
   for (size_t i = 0; i < n; ++i) order_[i] = static_cast<int>(i);
   // Ten times the convex solver's tolerance plus 10 um: a pair this close is always tested.
   slack_ = 1e-5 + 10 * m->opt.mpr_tolerance;
-  own_pipeline_ = true;
   use_own_pipeline(false);
 }
 
 void ContactBroadphase::use_own_pipeline(bool own) {
-  if (own == own_pipeline_) return;
-  own_pipeline_ = own;
   // Explicit pairs only: MuJoCo's own broadphase (bounding boxes of every body, sorted and swept:
   // about 5 % of a physics step here) is skipped, and the pool's pairs are collided in pool order.
   model_->opt.collision = own ? plain_->opt.collision : mjCOL_PAIR;

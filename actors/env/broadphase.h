@@ -12,11 +12,12 @@
 // rest. The survivors are handed to MuJoCo as explicit <pair>s: the step runs on a private copy of
 // the scene model compiled with a pool of placeholder pairs, set to collide explicit pairs only
 // (option collision="predefined": MuJoCo's own broadphase does not run), whose first N pairs are
-// rewritten each physics step with the candidates, in MuJoCo's own order and with the contact parameters MuJoCo would
-// mix for them (priority, solmix, max friction/condim/margin/gap). MuJoCo then runs its usual near phase, constraint
-// and solver code on them. Both tests are conservative (boxes grow by each geom's margin plus a slack larger than the
-// convex solver's tolerance), so no touching pair is ever dropped. When a step has more candidates than the pool holds,
-// that step falls back to MuJoCo's own pipeline (same result, counted in stats()).
+// rewritten each physics step with the candidates, in MuJoCo's own order and with the contact
+// parameters MuJoCo would mix for them (priority, solmix, max friction/condim/margin/gap). MuJoCo
+// then runs its usual near phase, constraint and solver code on them. Both tests are conservative
+// (boxes grow by each geom's margin plus a slack larger than the convex solver's tolerance), so no
+// touching pair is ever dropped. When a step has more candidates than the pool holds, that step
+// falls back to MuJoCo's own pipeline (same result, counted in stats()).
 //
 // Checked by tests/actors/broadphase_test.cpp: thousands of physics steps of random play compare
 // every contact field with MuJoCo's pipeline from the same state, and the trajectories bit by bit.
@@ -100,7 +101,6 @@ class ContactBroadphase {
   };
   std::vector<Active> active_actors_, active_near_actors_, active_receivers_;
   std::vector<uint64_t> candidates_;  // (body1, body2, geom1, geom2) packed, sorted: MuJoCo's order
-  bool own_pipeline_ = false;         // model_ collides as plain_ does, for a fallback
   Stats stats_;
 };
 

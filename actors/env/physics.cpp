@@ -16,6 +16,13 @@ Physics::Physics(const mjModel* plain, const mjModel* pool, bool sparse_actuatio
   }
 }
 
+std::string Physics::actuation_summary() const {
+  if (actuation_)
+    return "sparse (" + std::to_string(actuation_->nonzeros()) + " moment nonzeros of " +
+           std::to_string(plain_->nu * plain_->nv) + ")";
+  return actuation_note_.empty() ? "mujoco (turned off)" : "mujoco: " + actuation_note_;
+}
+
 void Physics::step1(mjData* d) {
   // mj_step1 of MuJoCo 2.2.2: mj_checkPos, mj_checkVel, mj_fwdPosition (with the broadphase
   // between its inertia and collision stages, and the transmission replaced), the position

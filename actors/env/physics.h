@@ -39,6 +39,8 @@ class Physics {
   const std::optional<SparseActuation>& actuation() const { return actuation_; }
   // Why sparse actuation is off although asked for (empty if it is on or was not asked for).
   const std::string& actuation_note() const { return actuation_note_; }
+  // For people: "sparse (46 moment nonzeros of 5092)", "mujoco: <why>" or "mujoco (turned off)".
+  std::string actuation_summary() const;
 
  private:
   void step1(mjData* d);
