@@ -1,11 +1,15 @@
-// `pianola bench VERB`: benchmarks that print their figures as ratios against a baseline measured
-// in the same run.
+// `pianola bench VERB`: the table of every component's benchmark (each lives in <component>/bench/);
+// they print their figures as ratios against a baseline measured in the same run.
+#include "cli/bench_command.h"
+
 #include <cstdio>
 #include <string>
 
-#include "cli/bench.h"
-#include "cli/commands.h"
+#include "actors/bench/bench_env.h"
+#include "common/bench/bench_transport.h"
 #include "common/process.h"
+#include "deploy/fleet/bench/bench_fleet.h"
+#include "scheduler/bench/bench_scheduler.h"
 
 namespace pianola {
 namespace {
@@ -40,6 +44,8 @@ int run_bench(int argc, char** argv) {
 
 }  // namespace
 
-Command bench_command() { return {"bench", "benchmarks (transport, env, learner, fleet, scheduler, join)", &run_bench}; }
+Command bench_command() {
+  return {"bench", "benchmarks (transport, env, learner, fleet, scheduler, join)", &run_bench};
+}
 
 }  // namespace pianola

@@ -3,11 +3,8 @@
 #include <cstdio>
 #include <string>
 
-#include "learner/bench_learner.h"
-
-namespace pianola {
-int learner_command_main(int argc, char** argv);  // learner_command.cpp
-}
+#include "learner/bench/bench_learner.h"
+#include "learner/commands/commands.h"
 
 int main(int argc, char** argv) {
   const std::string cmd = argc >= 2 ? argv[1] : "";

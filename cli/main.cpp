@@ -1,19 +1,24 @@
-// pianola: one command, git-style subcommands. Thin: it only finds the subcommand and runs it.
+// pianola: the front door. One command, git-style subcommands; each component owns its commands and
+// this table lists them. Thin: it only finds the subcommand and runs it.
 #include <cstdio>
 #include <cstring>
 #include <vector>
 
-#include "cli/commands.h"
+#include "actors/commands/commands.h"
+#include "cli/bench_command.h"
 #include "common/process.h"
+#include "common/tools/commands.h"
+#include "deploy/fleet/commands.h"
+#include "scheduler/commands/commands.h"
 
 namespace {
 
 std::vector<pianola::Command> all_commands() {
   return {
-      pianola::up_command(), pianola::topic_command(), pianola::bench_command(), pianola::song_command(),  pianola::env_command(),
-      pianola::ckpt_command(),  pianola::actor_command(), pianola::train_command(), pianola::eval_command(),
-      pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
-      pianola::cancel_command(), pianola::retry_command(), pianola::agent_command(), pianola::monitor_command(),
+      pianola::up_command(),     pianola::topic_command(),     pianola::bench_command(),  pianola::song_command(),
+      pianola::env_command(),    pianola::ckpt_command(),      pianola::actor_command(),  pianola::train_command(),
+      pianola::eval_command(),   pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
+      pianola::cancel_command(), pianola::retry_command(),     pianola::agent_command(),  pianola::monitor_command(),
   };
 }
 

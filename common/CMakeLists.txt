@@ -1,33 +1,15 @@
-# common: plain message types, QoS profiles, topic registry, and the two-vendor DDS bus.
+# common/: floor 0. Nothing here links MuJoCo, libtorch or SQLite (tests/layout checks it), so every
+# room above can use any of it. pianola_common itself is the core every library links: the plain
+# message types, Status, logging, JSON, processes, signals, hashes.
+add_library(pianola_common STATIC json.cpp log.cpp process.cpp sha256.cpp shutdown.cpp text.cpp)
+target_include_directories(pianola_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(pianola_common PUBLIC Threads::Threads PRIVATE pianola_warnings)
 
-# Embed the default loopback configs from deploy/ so the product needs no files to run.
-file(READ ${PROJECT_SOURCE_DIR}/deploy/cyclonedds-loopback.xml PIANOLA_CYCLONE_XML)
-file(READ ${PROJECT_SOURCE_DIR}/deploy/fastdds-loopback.xml PIANOLA_FASTDDS_XML)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
-             ${PROJECT_SOURCE_DIR}/deploy/cyclonedds-loopback.xml ${PROJECT_SOURCE_DIR}/deploy/fastdds-loopback.xml)
-file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc.tmp
-     "// Generated from deploy/*.xml by common/CMakeLists.txt. Do not edit.\n"
-     "static const char* const kCycloneLoopbackXml = R\"pianola_xml(${PIANOLA_CYCLONE_XML})pianola_xml\";\n"
-     "static const char* const kFastDdsLoopbackXml = R\"pianola_xml(${PIANOLA_FASTDDS_XML})pianola_xml\";\n")
-configure_file(${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc.tmp ${CMAKE_CURRENT_BINARY_DIR}/dds_config_embedded.inc COPYONLY)
-
-add_library(pianola_common STATIC
-  archive.cpp
-  args.cpp
-  checkpoint_transport.cpp
-  bus.cpp
-  dds_config.cpp
-  json.cpp
-  log.cpp
-  process.cpp
-  qos.cpp
-  sha256.cpp
-  shutdown.cpp
-  topics.cpp
-  validate.cpp
-  cyclone_codec.cpp
-  cyclone_backend.cpp
-  fastdds_codec.cpp
-  fastdds_backend.cpp)
-target_include_directories(pianola_common PUBLIC ${PROJECT_SOURCE_DIR} PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(pianola_common PUBLIC Threads::Threads PRIVATE pianola_warnings pianola_wire_cyclone pianola_wire_fastdds)
+add_subdirectory(dds)         # pianola_dds: the Bus, both vendors' backends and codecs, QoS, topics, validation
+add_subdirectory(music)       # pianola_music: MIDI, songs, trajectories, clips, goal windows, built-in songs
+add_subdirectory(policy)      # pianola_policy: the policy registry and its Eigen networks (no libtorch)
+add_subdirectory(checkpoint)  # pianola_checkpoint: the archive format, checkpoints over DDS, the file store
+add_subdirectory(scheduling)  # pianola_scheduling: the scheduler's clients (submit, control, leases), no SQLite
+add_subdirectory(cli)         # pianola_cli: flags, the Command type, the flags every job command shares
+add_subdirectory(tools)       # pianola_common_tools: pianola topic | song | ckpt
+add_subdirectory(bench)       # pianola_common_bench: pianola bench transport

@@ -1,6 +1,6 @@
 // Plain C++ value types for everything pianola sends over DDS.
 //
-// Algorithms work on these; only the codec layer (common/codec_*.cpp) sees the generated wire types.
+// Algorithms work on these; only the codec layer (common/dds/*_codec.cpp) sees the generated wire types.
 // Each struct is declared from one field list (PIANOLA_FIELDS_<Type>) that the codecs and the JSON
 // printer expand too, so a field added here and in idl/pianola.idl is carried everywhere. The meaning
 // and units of each field are documented in idl/pianola.idl.

@@ -31,7 +31,7 @@
 #include <string>
 #include <vector>
 
-#include "common/archive.h"
+#include "common/checkpoint/archive.h"
 #include "common/messages.h"
 #include "common/status.h"
 #include "learner/droq_config.h"

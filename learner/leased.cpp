@@ -2,11 +2,11 @@
 
 #include <filesystem>
 
-#include "common/archive.h"
-#include "common/checkpoint_transport.h"
+#include "common/checkpoint/archive.h"
+#include "common/checkpoint/transport.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "scheduler/client.h"
+#include "common/scheduling/client.h"
 
 namespace pianola::learner {
 

@@ -10,7 +10,7 @@
 #include <map>
 #include <string>
 
-#include "common/bus.h"
+#include "common/dds/bus.h"
 #include "common/shutdown.h"
 #include "common/status.h"
 #include "learner/service.h"

@@ -15,7 +15,7 @@
 #include <random>
 #include <vector>
 
-#include "actors/music/trajectory.h"
+#include "common/music/trajectory.h"
 #include "common/messages.h"
 #include "common/status.h"
 

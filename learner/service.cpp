@@ -9,13 +9,13 @@
 #include <random>
 #include <thread>
 
-#include "actors/music/trajectory.h"
-#include "actors/policy/policy.h"
-#include "common/archive.h"
-#include "common/checkpoint_transport.h"
+#include "common/music/trajectory.h"
+#include "common/policy/policy.h"
+#include "common/checkpoint/archive.h"
+#include "common/checkpoint/transport.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/topics.h"
+#include "common/dds/topics.h"
 #include "learner/droq.h"
 #include "learner/rate_limiter.h"
 #include "learner/replay.h"

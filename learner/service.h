@@ -9,7 +9,7 @@
 #include <map>
 #include <string>
 
-#include "common/bus.h"
+#include "common/dds/bus.h"
 #include "common/messages.h"
 #include "common/shutdown.h"
 #include "common/status.h"

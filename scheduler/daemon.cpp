@@ -12,12 +12,12 @@
 #include <type_traits>
 #include <variant>
 
-#include "common/archive.h"
+#include "common/checkpoint/archive.h"
 #include "common/hash.h"
 #include "common/json.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/topics.h"
+#include "common/dds/topics.h"
 
 namespace pianola::scheduler {
 namespace {

@@ -48,7 +48,8 @@
 #include <string_view>
 #include <vector>
 
-#include "common/bus.h"
+#include "common/dds/bus.h"
+#include "common/scheduling/client.h"
 #include "common/shutdown.h"
 #include "common/status.h"
 #include "scheduler/store.h"
@@ -69,10 +70,6 @@ struct SchedulerOptions {
   // between which leases are granted; it becomes visible, atomically, with its last part.
   uint32_t submit_part_jobs = 256;
 };
-
-// Keys of LeaseGrant::config ("key = value" lines) for a learner.
-inline constexpr std::string_view kJobTargetF1Key = "job.target_f1";      // 0: budget only
-inline constexpr std::string_view kJobStepBudgetKey = "job.step_budget";  // env steps
 
 // A worker the scheduler heard from recently (heartbeats), for `pianola status`.
 struct FleetMember {

@@ -11,7 +11,7 @@
 #include <unordered_map>
 #include <utility>
 
-#include "actors/music/trajectory.h"
+#include "common/music/trajectory.h"
 
 namespace pianola::scheduler {
 namespace {

@@ -10,7 +10,7 @@ set(PIANOLA_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared 
 function(pianola_test name domain)
   cmake_parse_arguments(T "SERIAL" "" "LIBS" ${ARGN})
   add_executable(${name} ${T_UNPARSED_ARGUMENTS})
-  target_link_libraries(${name} PRIVATE pianola_common ${T_LIBS} GTest::gtest GTest::gtest_main pianola_warnings)
+  target_link_libraries(${name} PRIVATE pianola_common pianola_dds pianola_checkpoint pianola_cli ${T_LIBS} GTest::gtest GTest::gtest_main pianola_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE PIANOLA_TEST_DOMAIN=${domain}
                                              PIANOLA_BINARY="$<TARGET_FILE:pianola>"
@@ -24,12 +24,14 @@ function(pianola_test name domain)
 endfunction()
 
 pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp)
+# common/music (MIDI, trajectories) and common/policy (the Eigen policy).
+pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
+pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)
 pianola_test(common_bus_roundtrip_test 61 common/bus_roundtrip_test.cpp)
 pianola_test(common_bus_delivery_test 62 common/bus_delivery_test.cpp)
 pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)
 
-# actors/: music (MIDI, trajectories), the assignment solver, hand and piano models, the task.
-pianola_test(actors_music_test 0 actors/music_test.cpp LIBS pianola_music)
+# actors/: the assignment solver, hand and piano models, the task, `pianola env info`.
 pianola_test(actors_assignment_test 0 actors/assignment_test.cpp actors/metrics_test.cpp LIBS pianola_env)
 pianola_test(actors_hands_test 0 actors/hands_test.cpp LIBS pianola_env)
 pianola_test(actors_env_test 0 actors/env_test.cpp LIBS pianola_env pianola_music)
@@ -40,21 +42,20 @@ pianola_test(actors_actuation_test 0 actors/actuation_test.cpp LIBS pianola_env 
 pianola_test(common_archive_test 0 common/archive_test.cpp)
 pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
 
-# actors/policy and learner/: the Eigen policy, DroQ, replay, rate limiting.
-pianola_test(actors_policy_test 0 actors/policy_test.cpp LIBS pianola_policy)
+# learner/: DroQ, replay, rate limiting, the Eigen policy against libtorch's.
 pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
              learner/policy_match_test.cpp
              LIBS pianola_learner pianola_policy)
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
-pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler)
+pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler pianola_music)
 # the scheduler daemon and its commands as real processes (real topic names: SERIAL).
-pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler)
-# cli/: the monitor's model.
-pianola_test(cli_monitor_test 0 cli/monitor_test.cpp LIBS pianola_commands)
-pianola_test(cli_env_info_test 0 cli/env_info_test.cpp)
+pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler pianola_scheduling)
+# deploy/fleet: the monitor's model.
+pianola_test(deploy_monitor_test 0 deploy/monitor_test.cpp LIBS pianola_fleet)
+pianola_test(actors_env_info_test 0 actors/env_info_test.cpp)
 # learners and actors working by lease under the scheduler, `pianola up`; kill -9 of scheduler and learner.
-pianola_test(scheduler_lease_fleet_test 67 SERIAL scheduler/lease_fleet_test.cpp LIBS pianola_scheduler)
+pianola_test(scheduler_lease_fleet_test 67 SERIAL scheduler/lease_fleet_test.cpp LIBS pianola_scheduler pianola_scheduling)
 
 # Multi-host (issue 6): scheduler, learner and two actors in four network namespaces joined by veths
 # and a bridge, discovery across them, one actor host cut off mid-run. Needs root and `ip netns`;
@@ -62,3 +63,11 @@ pianola_test(scheduler_lease_fleet_test 67 SERIAL scheduler/lease_fleet_test.cpp
 add_test(NAME multihost_netns_fleet
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/multihost/netns_fleet.sh $<TARGET_FILE:pianola>)
 set_tests_properties(multihost_netns_fleet PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+
+# The floors (README, "Architecture"): no #include climbs or crosses a floor (floors.sh), no library
+# links what its floor forbids (cmake/floors.cmake, at configure time); each checker must also catch a
+# planted violation.
+add_test(NAME layout_floors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/floors.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME layout_floors_catches COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/floors_catches.sh)
+add_test(NAME layout_links_catches
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/links_catches.sh ${PROJECT_SOURCE_DIR}/cmake/floors.cmake)

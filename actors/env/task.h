@@ -32,7 +32,7 @@
 #include "actors/env/metrics.h"
 #include "actors/env/physics.h"
 #include "actors/env/scene.h"
-#include "actors/music/trajectory.h"
+#include "common/music/trajectory.h"
 #include "common/messages.h"
 #include "common/status.h"
 

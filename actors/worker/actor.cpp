@@ -9,13 +9,13 @@
 #include <unistd.h>
 
 #include "actors/env/config.h"
-#include "actors/policy/policy.h"
-#include "common/archive.h"
+#include "common/policy/policy.h"
+#include "common/checkpoint/archive.h"
 #include "common/hash.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/topics.h"
-#include "scheduler/client.h"
+#include "common/dds/topics.h"
+#include "common/scheduling/client.h"
 
 namespace pianola::actor {
 namespace {

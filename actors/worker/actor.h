@@ -19,7 +19,7 @@
 #include <functional>
 #include <string>
 
-#include "common/bus.h"
+#include "common/dds/bus.h"
 #include "common/shutdown.h"
 #include "common/status.h"
 

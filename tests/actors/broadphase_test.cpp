@@ -9,7 +9,7 @@
 #include "actors/env/physics.h"
 #include "actors/env/scene.h"
 #include "actors/env/task.h"
-#include "actors/music/builtin.h"
+#include "common/music/builtin.h"
 
 namespace pianola::env {
 namespace {

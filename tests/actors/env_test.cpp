@@ -11,7 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "actors/env/task.h"
-#include "actors/music/builtin.h"
+#include "common/music/builtin.h"
 
 namespace pianola::env {
 namespace {

@@ -1,6 +1,6 @@
 // SHA-256 against FIPS 180-4 vectors and /usr/bin/sha256sum; the archive format's round trip and its
 // behaviour on truncated and damaged input; atomic file writes; key = value text.
-#include "common/archive.h"
+#include "common/checkpoint/archive.h"
 
 #include <atomic>
 #include <bit>

@@ -15,8 +15,8 @@
 
 #include <gtest/gtest.h>
 
-#include "common/archive.h"
-#include "common/checkpoint_transport.h"
+#include "common/checkpoint/archive.h"
+#include "common/checkpoint/transport.h"
 #include "common/process.h"
 #include "common/sha256.h"
 #include "tests/common/test_bus.h"

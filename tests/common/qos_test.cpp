@@ -1,10 +1,10 @@
-#include "common/qos.h"
+#include "common/dds/qos.h"
 
 #include <set>
 
 #include <gtest/gtest.h>
 
-#include "common/topics.h"
+#include "common/dds/topics.h"
 
 namespace pianola {
 namespace {

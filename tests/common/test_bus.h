@@ -6,7 +6,7 @@
 
 #include <string>
 
-#include "common/bus.h"
+#include "common/dds/bus.h"
 
 namespace pianola::testing {
 

@@ -1,11 +1,11 @@
-#include "common/validate.h"
+#include "common/dds/validate.h"
 
 #include <cmath>
 #include <limits>
 
 #include <gtest/gtest.h>
 
-#include "common/args.h"
+#include "common/cli/args.h"
 
 namespace pianola {
 namespace {

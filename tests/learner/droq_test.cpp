@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "common/archive.h"
+#include "common/checkpoint/archive.h"
 
 namespace pianola::learner {
 namespace {

@@ -11,9 +11,9 @@
 
 #include <gtest/gtest.h>
 
-#include "common/archive.h"
+#include "common/checkpoint/archive.h"
 #include "common/process.h"
-#include "common/topics.h"
+#include "common/dds/topics.h"
 #include "tests/common/fleet_helpers.h"
 #include "tests/common/test_bus.h"
 

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "actors/policy/policy.h"
+#include "common/policy/policy.h"
 #include "learner/droq.h"
 
 namespace pianola::learner {

@@ -19,7 +19,7 @@
 
 #include <gtest/gtest.h>
 
-#include "actors/music/trajectory.h"
+#include "common/music/trajectory.h"
 
 namespace pianola::scheduler {
 namespace {

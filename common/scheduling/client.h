@@ -1,0 +1,137 @@
+// The scheduler's clients: what `pianola submit/status/cancel/retry`, `pianola up` and the workers
+// (learners, actors, collectors) use to talk to `pianola scheduler` over DDS. No SQLite here (floor 0:
+// every room can reach it); everything goes through the topics in common/dds/topics.h (see
+// scheduler/daemon.h for what the daemon does with them).
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include "common/dds/bus.h"
+#include "common/messages.h"
+#include "common/status.h"
+
+namespace pianola::scheduler {
+
+// Sends `submission` and waits for its SubmissionReply, re-sending every 2 s (the scheduler is
+// idempotent on request ids). kTimeout when no scheduler matched or no reply came within timeout_s
+// (the message says how to resend).
+Result<SubmissionReply> submit_queue(Bus& bus, const QueueSubmission& submission, double timeout_s);
+
+// Sends `request` (status, cancel, retry: all safe to repeat) and waits for its ControlReply the
+// same way.
+Result<ControlReply> control_request(Bus& bus, const ControlRequest& request, double timeout_s);
+
+// Reading a status body (the daemon's status_json, see daemon.h) without a JSON library:
+// the human table in its "text" field (the whole body when there is none) ...
+std::string status_text(const std::string& body);
+// ... and the first unsigned number after "key": (the first queue's count of a state when the
+// status was asked for one queue), or nullopt.
+std::optional<uint64_t> status_number(const std::string& body, const std::string& key);
+
+// A request id unique enough for one client: "<prefix>-<64 random bits in hex>".
+std::string random_request_id(const std::string& prefix);
+
+// Keys of LeaseGrant::config ("key = value" lines) for a learner, written by the daemon.
+inline constexpr std::string_view kJobTargetF1Key = "job.target_f1";      // 0: budget only
+inline constexpr std::string_view kJobStepBudgetKey = "job.step_budget";  // env steps
+
+// What a job's grant asks of a learner (parsed from LeaseGrant::config).
+struct JobTargets {
+  double target_f1 = 0;      // 0: the budget only
+  uint64_t step_budget = 0;  // env steps
+};
+// kInvalidArgument naming the key when a line is malformed or a value out of range.
+Result<JobTargets> job_targets(const LeaseGrant& grant);
+
+// A worker's side of the lease topics: it writes requests, heartbeats and results, and hears the
+// grants and revocations addressed to it, i.e. whose worker_id `mine` accepts (one worker's id, or
+// the many virtual workers of one benchmark process). Callbacks run on a DDS thread.
+struct LeaseEndpoints {
+  Publisher<LeaseRequest> requests;
+  Publisher<Heartbeat> heartbeats;
+  Publisher<JobResult> results;
+  Subscription grants, revocations;
+};
+Result<LeaseEndpoints> open_lease_endpoints(Bus& bus, const std::function<bool(const std::string&)>& mine,
+                                            std::function<void(const LeaseGrant&)> on_grant,
+                                            std::function<void(const LeaseRevocation&)> on_revocation);
+
+struct LeaseClientOptions {
+  std::string worker_id;  // unique on the domain, e.g. "learner@host:pid"
+  WorkerRole role = WorkerRole::kLearner;
+  std::vector<JobKind> kinds;    // kinds it accepts (empty: any)
+  std::string host;              // for `pianola status`
+  double request_every_s = 1.0;  // how often acquire() asks while nothing is granted
+  double heartbeat_every_s = 0;  // 0: a third of the granted lease timeout (2 s while idle)
+};
+
+// One worker's side of the lease protocol. Holds at most one lease at a time.
+//
+//   acquire()  sends LeaseRequests until a grant addressed to this worker arrives.
+//   report()   sets the progress that the heartbeat thread sends with the lease (learners).
+//   lost()     true once the scheduler revoked the lease (a heartbeat named a lease it does not hold:
+//              expired during a partition, cancelled) or, for actors, replaced it with a grant for
+//              another job (rebalancing). The worker stops that job; acquire() then returns the
+//              replacement at once, if any.
+//   finish()   ends the lease with a JobResult (learners), or just drops it (actors).
+//
+// A heartbeat (with the lease's progress, or none while idle) goes out every heartbeat period from
+// a thread of its own, so a worker busy in a long update still renews its lease. A learner that
+// receives a second grant while it holds one (two of its requests were both answered) gives the
+// extra one back at once (OUTCOME_RELEASED).
+class LeaseClient {
+ public:
+  static Result<std::unique_ptr<LeaseClient>> create(Bus& bus, const LeaseClientOptions& options);
+  ~LeaseClient();
+  LeaseClient(const LeaseClient&) = delete;
+  LeaseClient& operator=(const LeaseClient&) = delete;
+
+  // Blocks until a grant arrives (it becomes the current lease) or stop() returns true (nullopt).
+  std::optional<LeaseGrant> acquire(const std::function<bool()>& stop);
+  void report(uint64_t env_steps, float best_f1, uint64_t checkpoint_version);
+  bool lost() const;
+  // Ends the current lease. Learners send a JobResult (waiting up to 10 s for the scheduler to
+  // match, so that a result is not written into the void); actors only forget the lease.
+  Status finish(JobOutcome outcome, const std::string& reason, float final_f1, uint64_t env_steps,
+                uint64_t checkpoint_version);
+  // Forgets the current lease without a result (after lost()).
+  void drop();
+
+  const LeaseClientOptions& options() const { return options_; }
+
+ private:
+  LeaseClient(Bus& bus, LeaseClientOptions options);
+  Status start();
+  void on_grant(const LeaseGrant& g);
+  void on_revocation(const LeaseRevocation& r);
+  void heartbeat_loop();
+  Status send_result(const LeaseGrant& lease, JobOutcome outcome, const std::string& reason, float f1,
+                     uint64_t env_steps, uint64_t checkpoint_version);
+
+  Bus& bus_;
+  const LeaseClientOptions options_;
+  LeaseEndpoints lease_;
+  std::thread heartbeat_thread_;
+
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::optional<LeaseGrant> current_;  // guarded by mu_
+  std::deque<LeaseGrant> pending_;     // grants not yet taken by acquire(); guarded by mu_
+  std::vector<LeaseGrant> extras_;     // learners: grants to give back; guarded by mu_
+  LeaseProgress progress_;             // guarded by mu_
+  bool lost_ = false;                  // guarded by mu_
+  bool stopping_ = false;              // guarded by mu_
+  uint64_t requests_sent_ = 0;
+};
+
+}  // namespace pianola::scheduler

@@ -1,0 +1,12 @@
+// The tools of floor 0's libraries: DDS topics, songs, checkpoints (cli/main.cpp lists them).
+#pragma once
+
+#include "common/cli/command.h"
+
+namespace pianola {
+
+Command topic_command();  // topic_command.cpp: pianola topic list | echo | hz
+Command song_command();   // song_command.cpp: pianola song inspect
+Command ckpt_command();   // ckpt_command.cpp: pianola ckpt list | pull | serve
+
+}  // namespace pianola

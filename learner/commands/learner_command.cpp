@@ -1,0 +1,140 @@
+// `pianola learner`: one specialist learner process (in the pianola-learner binary, the only one that
+// links libtorch).
+#include <cstdio>
+
+#include "actors/env/config.h"
+#include "common/cli/job_args.h"
+#include "common/cli/args.h"
+#include "common/json.h"
+#include "common/log.h"
+#include "learner/leased.h"
+#include "learner/service.h"
+
+namespace pianola {
+namespace {
+
+constexpr const char* kUsage =
+    "usage: pianola learner (--song FILE | --builtin NAME) [--clip K] --out DIR [--steps S] [--job ID]\n"
+    "                       [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
+    "                       [--checkpoint-every S] [--publish-every N] [--max-policy-lag N] [DDS flags]\n"
+    "\n"
+    "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [DDS flags]\n"
+    "\n"
+    "Trains one DroQ specialist on one clip from the transitions `pianola actor --job ID` processes\n"
+    "publish. Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
+    "DIR/<job>/v<version>.pnl (and over DDS). Restarted with the same --out it resumes from the newest\n"
+    "valid checkpoint. Prints a JSON report on stdout when done.\n"
+    "\n"
+    "With --scheduler it takes jobs from `pianola scheduler` instead, one after another (song, clip,\n"
+    "seed, budget and target come with each lease; a resumed job's checkpoint is pulled over DDS when\n"
+    "DIR lacks it), printing one JSON report line per finished job. Ctrl-C checkpoints and gives the\n"
+    "job back to the scheduler.\n";
+
+void print_report(const std::string& job, const learner::LearnerReport& r, bool stopped) {
+  std::printf(
+      "{\"job\":%s,\"env_steps\":%llu,\"updates\":%llu,\"weights_version\":%llu,\"checkpoint\":%s,"
+      "\"checkpoint_version\":%llu,\"resumed\":%s,\"dropped\":%llu,\"last_eval_f1\":%.4f,\"best_eval_f1\":%.4f,"
+      "\"last_return\":%.3f,\"idle_fraction\":%.3f,\"reached_target\":%s,\"stopped_by_signal\":%s}\n",
+      json_quote(job).c_str(), static_cast<unsigned long long>(r.env_steps), static_cast<unsigned long long>(r.updates),
+      static_cast<unsigned long long>(r.version), json_quote(r.checkpoint_path).c_str(),
+      static_cast<unsigned long long>(r.checkpoint_version), r.resumed ? "true" : "false",
+      static_cast<unsigned long long>(r.dropped), r.last_eval_f1, r.best_eval_f1, r.last_return, r.idle_fraction,
+      r.reached_target ? "true" : "false", stopped ? "true" : "false");
+  std::fflush(stdout);
+}
+
+int fail(const Status& st) { return command_failure("learner", st); }
+
+// --scheduler: jobs come from the scheduler; the flags give what every job shares.
+int run_scheduled(const Args& args) {
+  for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "target-f1", "seed"})
+    if (args.has(per_job))
+      return fail(invalid_argument(std::string("--") + per_job +
+                                   " comes with each lease under --scheduler (give it to `pianola submit`)"));
+  auto config = config_from_args(args);
+  if (!config.ok()) return fail(config.status());
+  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok())
+    return fail(env_settings.status());
+  auto publish = args.get_int("publish-every", 50, 1, 1000000);
+  auto lag = args.get_int("max-policy-lag", 50, 1, 1000000);
+  auto ckpt = args.get_double("checkpoint-every", 30);
+  auto jobs = args.get_int("jobs", 0, 0, 1LL << 40);
+  for (const Status& st : {publish.status(), lag.status(), ckpt.status(), jobs.status()})
+    if (!st.ok()) return fail(st);
+  learner::LeasedLearnerOptions o;
+  o.learner_id = process_id("learner");
+  o.checkpoint_dir = *args.get("out");
+  o.config = std::move(config).value();
+  o.checkpoint_every_s = *ckpt;
+  o.publish_every_updates = static_cast<int>(*publish);
+  o.max_policy_lag = static_cast<uint32_t>(*lag);
+  o.max_jobs = *jobs;
+  o.on_job_done = [](const std::string& job, const learner::LearnerReport& r) { print_report(job, r, false); };
+  ShutdownSignal shutdown;
+  BusOptions bo = args.bus_options();
+  bo.participant_name = o.learner_id;
+  auto bus = Bus::open(bo);
+  if (!bus.ok()) return fail(bus.status());
+  if (Status st = learner::run_leased_learner(**bus, o, shutdown); !st.ok()) return fail(st);
+  return 0;
+}
+
+}  // namespace
+
+int learner_command_main(int argc, char** argv) {
+  const std::vector<FlagSpec> flags = job_flags({
+      {"publish-every", true, "updates between weight publications (default 50)"},
+      {"max-policy-lag", true, "drop transitions from weights older than this many versions (default 50)"},
+      {"scheduler", false, "take jobs from the scheduler (song, clip, budget come with each lease)"},
+      {"jobs", true, "with --scheduler: exit after N finished jobs (default 0: until stopped)"},
+  });
+  auto parsed = parse_command("learner", argc, argv, 2, flags, kUsage);
+  if (auto* code = std::get_if<int>(&parsed)) return *code;
+  const Args* args = &std::get<Args>(parsed);
+  if (!args->has("out")) return fail(invalid_argument("--out DIR is required"));
+  if (args->has("scheduler")) return run_scheduled(*args);
+  auto song = song_from_args(*args);
+  if (!song.ok()) return fail(song.status());
+  auto config = config_from_args(*args);
+  if (!config.ok()) return fail(config.status());
+  // The task settings are the actors' to use, but a typo should stop the job here, not on every actor.
+  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok()) {
+    return fail(env_settings.status());
+  }
+  auto clip = args->get_int("clip", 0, 0, 100000);
+  auto steps = args->get_int("steps", 100000, 1, 1LL << 50);
+  auto seed = args->get_int("seed", 1, 0, 1LL << 62);
+  auto publish = args->get_int("publish-every", 50, 1, 1000000);
+  auto lag = args->get_int("max-policy-lag", 50, 1, 1000000);
+  auto ckpt = args->get_double("checkpoint-every", 30);
+  auto target = args->get_double("target-f1", 0);
+  for (const Status& st :
+       {clip.status(), steps.status(), seed.status(), publish.status(), lag.status(), ckpt.status(), target.status()})
+    if (!st.ok()) return fail(st);
+
+  learner::LearnerOptions o;
+  o.song = std::move(song).value();
+  o.clip_index = static_cast<uint32_t>(*clip);
+  o.job_id = args->get_or("job", default_job_id(o.song, o.clip_index));
+  o.learner_id = process_id("learner");
+  o.seed = static_cast<uint64_t>(*seed);
+  o.checkpoint_dir = *args->get("out");
+  o.step_budget = static_cast<uint64_t>(*steps);
+  o.target_f1 = *target;
+  o.checkpoint_every_s = *ckpt;
+  o.publish_every_updates = static_cast<int>(*publish);
+  o.max_policy_lag = static_cast<uint32_t>(*lag);
+  o.config = std::move(config).value();
+
+  ShutdownSignal shutdown;
+  BusOptions bo = args->bus_options();
+  bo.participant_name = o.learner_id;
+  auto bus = Bus::open(bo);
+  if (!bus.ok()) return fail(bus.status());
+  auto report = learner::run_learner(**bus, o, shutdown);
+  if (!report.ok()) return fail(report.status());
+  print_report(o.job_id, *report, shutdown.requested());
+  return 0;
+}
+
+}  // namespace pianola
