@@ -4,6 +4,8 @@
 add_library(pianola_common STATIC json.cpp log.cpp process.cpp sha256.cpp shutdown.cpp text.cpp)
 target_include_directories(pianola_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pianola_common PUBLIC Threads::Threads PRIVATE pianola_warnings)
+# SHA-256 (common/sha256.h) comes from OpenSSL's libcrypto.
+target_link_libraries(pianola_common PRIVATE OpenSSL::Crypto)
 
 add_subdirectory(dds)         # pianola_dds: the Bus, both vendors' backends and codecs, QoS, topics, validation
 add_subdirectory(music)       # pianola_music: MIDI, songs, trajectories, clips, goal windows, built-in songs

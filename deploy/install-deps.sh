@@ -15,6 +15,8 @@ packages=(
   libtorch-dev libopenblas0-openmp
   # scheduler
   libsqlite3-dev sqlite3
+  # SHA-256 for checkpoints (libcrypto; DDS Security needs it too)
+  libssl-dev
   # tests
   libgtest-dev libgmock-dev python3-scipy python3-mido python3-numpy iproute2 procps
 )
