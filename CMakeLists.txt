@@ -32,6 +32,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Torch 1.13 REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(OpenSSL 3 REQUIRED COMPONENTS Crypto)
+find_package(nlohmann_json 3.11 REQUIRED)
 
 add_subdirectory(idl)
 add_subdirectory(common)

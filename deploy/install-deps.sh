@@ -17,6 +17,8 @@ packages=(
   libsqlite3-dev sqlite3
   # SHA-256 for checkpoints (libcrypto; DDS Security needs it too)
   libssl-dev
+  # reading JSON (status bodies)
+  nlohmann-json3-dev
   # tests
   libgtest-dev libgmock-dev python3-scipy python3-mido python3-numpy iproute2 procps
 )

@@ -27,6 +27,8 @@ pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp com
 # common/music (MIDI, trajectories) and common/policy (the Eigen policy).
 pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
 pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)
+# common/scheduling: reading the daemon's status body.
+pianola_test(common_status_body_test 0 common/status_body_test.cpp LIBS pianola_scheduling)
 pianola_test(common_bus_roundtrip_test 61 common/bus_roundtrip_test.cpp)
 pianola_test(common_bus_delivery_test 62 common/bus_delivery_test.cpp)
 pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)

@@ -4,12 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "common/checkpoint/archive.h"
+#include "common/dds/topics.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/dds/topics.h"
 
 namespace pianola::scheduler {
 namespace {
@@ -69,31 +70,39 @@ Result<ControlReply> control_request(Bus& bus, const ControlRequest& request, do
                                                      timeout_s);
 }
 
-std::string status_text(const std::string& body) {
-  const std::string key = "\"text\":\"";
-  size_t p = body.rfind(key);
-  if (p == std::string::npos) return body;
-  std::string out;
-  for (p += key.size(); p < body.size() && body[p] != '"'; ++p) {
-    if (body[p] == '\\' && p + 1 < body.size()) {
-      const char c = body[++p];
-      out += c == 'n' ? '\n' : c == 't' ? '\t' : c;
-    } else {
-      out += body[p];
+namespace {
+
+// The status body as a document (nlohmann's ordered_json keeps the daemon's key order, so "the
+// first" below means the first in the text); a body that is not JSON is a discarded value.
+nlohmann::ordered_json parse_status(const std::string& body) {
+  return nlohmann::ordered_json::parse(body, nullptr, /*allow_exceptions=*/false);
+}
+
+// Depth-first, in document order: the first member named `key` whose value is an unsigned number.
+std::optional<uint64_t> first_unsigned(const nlohmann::ordered_json& j, const std::string& key) {
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items()) {
+      if (k == key && v.is_number_unsigned()) return v.get<uint64_t>();
+      if (auto found = first_unsigned(v, key)) return found;
     }
+  } else if (j.is_array()) {
+    for (const auto& v : j)
+      if (auto found = first_unsigned(v, key)) return found;
   }
-  return out;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string status_text(const std::string& body) {
+  const auto j = parse_status(body);
+  if (!j.is_object()) return body;
+  const auto it = j.find("text");
+  return it != j.end() && it->is_string() ? it->get<std::string>() : body;
 }
 
 std::optional<uint64_t> status_number(const std::string& body, const std::string& key) {
-  const std::string k = "\"" + key + "\":";
-  const size_t p = body.find(k);
-  if (p == std::string::npos) return std::nullopt;
-  const char* begin = body.c_str() + p + k.size();
-  char* end = nullptr;
-  const unsigned long long v = std::strtoull(begin, &end, 10);
-  if (end == begin) return std::nullopt;
-  return v;
+  return first_unsigned(parse_status(body), key);
 }
 
 std::string random_request_id(const std::string& prefix) {

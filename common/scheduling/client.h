@@ -31,11 +31,11 @@ Result<SubmissionReply> submit_queue(Bus& bus, const QueueSubmission& submission
 // same way.
 Result<ControlReply> control_request(Bus& bus, const ControlRequest& request, double timeout_s);
 
-// Reading a status body (the daemon's status_json, see daemon.h) without a JSON library:
-// the human table in its "text" field (the whole body when there is none) ...
+// Reading a status body (the daemon's status_json, see daemon.h; parsed with nlohmann-json): the
+// human table in its "text" field (the whole body when it is not JSON or has none) ...
 std::string status_text(const std::string& body);
-// ... and the first unsigned number after "key": (the first queue's count of a state when the
-// status was asked for one queue), or nullopt.
+// ... and the value of the first member named `key` that is an unsigned number, in document order
+// (the first queue's count of a state when the status was asked for one queue), or nullopt.
 std::optional<uint64_t> status_number(const std::string& body, const std::string& key);
 
 // A request id unique enough for one client: "<prefix>-<64 random bits in hex>".
