@@ -3,6 +3,11 @@
 // A command declares its flags; `parse` then accepts `--name value`, `--name=value` and boolean
 // `--name`, collects positionals, and rejects unknown flags with a message naming them. The DDS
 // flags (--dds, --domain, --dds-config) are understood by every command that talks DDS.
+//
+// Why not CLI11 (Debian 12 has 2.1.2, tried 2026-12-16): it accepts what pianola refuses (hex
+// integers such as `--steps 0x10`, `--json=false` for a flag), refuses what pianola accepts (an
+// empty `--name=`), reports errors by exception, and a TU including it took 10.1 s of CPU to compile
+// against 2.2 s for this parser; the parser here is one function with the contract above.
 #pragma once
 
 #include <map>
