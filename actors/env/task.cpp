@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <tuple>
 
 namespace pianola::env {
 namespace {
@@ -52,7 +53,9 @@ PianoEnv::PianoEnv(std::shared_ptr<const Scene> scene, const TaskConfig& config)
   physics_ = std::make_unique<Physics>(m, scene_->pair_pool.get(), scene_->sparse_actuation);
   data_.reset(mj_makeData(m));
   PIANOLA_CHECK(data_ != nullptr);
-  obs_dim_ = kGoalDim + kPianoKeys + 1 + 30 +
+  static_assert(std::tuple_size_v<decltype(scene_->hands)> == kHands);
+  static_assert(std::tuple_size_v<decltype(scene_->hands[0].fingertip_sites)> == kFingertipsPerHand);
+  obs_dim_ = kGoalDim + kPianoKeys + 1 + kHands * kFingertipsPerHand * 3 +
              static_cast<int>(scene_->hands[0].joint_qpos.size() + scene_->hands[1].joint_qpos.size());
   obs_.assign(static_cast<size_t>(obs_dim_), 0.0f);
   if (config_.gravity_compensation) {
@@ -61,6 +64,17 @@ PianoEnv::PianoEnv(std::shared_ptr<const Scene> scene, const TaskConfig& config)
     gravcomp_ = std::make_unique<GravityCompensation>(m, bodies);
   }
   cost_.reserve(10 * kPianoKeys);
+}
+
+Result<TransitionDims> transition_dims(const SceneConfig& config) {
+  const auto hand = find_hand(config.hand);
+  if (!hand)
+    return invalid_argument("scene.hand = '" + config.hand +
+                            "' is not in the hand registry (pianola env info lists it)");
+  TransitionDims d;
+  d.state = kPianoKeys + 1 + kHands * (kFingertipsPerHand * 3 + hand->observed_joints);
+  d.action = kHands * hand->action_dim + 1;  // + sustain
+  return d;
 }
 
 EnvDims PianoEnv::dims() const {

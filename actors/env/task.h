@@ -32,8 +32,8 @@
 #include "actors/env/metrics.h"
 #include "actors/env/physics.h"
 #include "actors/env/scene.h"
-#include "common/music/trajectory.h"
 #include "common/messages.h"
+#include "common/music/trajectory.h"
 #include "common/status.h"
 
 namespace pianola::env {
@@ -74,12 +74,26 @@ struct StepResult {
   bool done() const { return terminal || truncated; }
 };
 
+// The scene has two hands (right, left) of one registry embodiment, each observed at five fingertips.
+inline constexpr int kHands = 2;
+inline constexpr int kFingertipsPerHand = 5;
+
 // The dimensions of an environment, for `pianola env info` and to check samples.
 struct EnvDims {
   int observation = 0, action = 0, state = 0;  // state = observation minus the goal window
-  int goal = kGoalDim, keys = kPianoKeys, fingertips = 30, hand_joints = 0;
+  int goal = kGoalDim, keys = kPianoKeys, fingertips = kHands * kFingertipsPerHand * 3, hand_joints = 0;
   int nq = 0, nv = 0, nu = 0, nbody = 0, ngeom = 0;
 };
+
+// The sizes of what a transition of a scene of `config` carries (non-goal state, action), from the
+// hand registry alone: no model is compiled, so a learner can size its networks and announce them in
+// its JobSpec before any actor exists. Equal to PianoEnv::dims()'s state and action (tested for every
+// registry entry). kInvalidArgument naming scene.hand for an unknown hand.
+struct TransitionDims {
+  int state = 0;
+  int action = 0;
+};
+Result<TransitionDims> transition_dims(const SceneConfig& config);
 
 class PianoEnv {
  public:

@@ -30,9 +30,11 @@ Invalid check_finite(const char* field, std::span<const float> v) {
   return std::nullopt;
 }
 
-Invalid check_len(const char* field, const std::vector<float>& v, size_t want) {
-  if (v.size() != want) return count_msg(field, v.size(), want);
-  return check_finite(field, v);
+// A size a sample declares or carries: 1..max (the exact size is the job's).
+Invalid check_dim(const char* field, size_t n, size_t max) {
+  if (n == 0 || n > max)
+    return std::string(field) + " has " + std::to_string(n) + " values, expected 1.." + std::to_string(max);
+  return std::nullopt;
 }
 
 Invalid require_id(const char* field, const std::string& id) {
@@ -66,9 +68,14 @@ Invalid validate(const Clip& c) {
 
 Invalid validate(const Transition& t) {
   if (auto e = require_id("job_id", t.job_id)) return e;
-  if (auto e = check_len("state", t.state, kStateDim)) return e;
-  if (auto e = check_len("action", t.action, kActionDim)) return e;
-  if (auto e = check_len("next_state", t.next_state, kStateDim)) return e;
+  // Bounds only: the exact sizes are the job's (JobSpec::state_dim, action_dim), which the learner's
+  // subscription checks.
+  if (auto e = check_dim("state", t.state.size(), kMaxStateDim)) return e;
+  if (auto e = check_dim("action", t.action.size(), kMaxActionDim)) return e;
+  if (t.next_state.size() != t.state.size()) return count_msg("next_state", t.next_state.size(), t.state.size());
+  if (auto e = check_finite("state", t.state)) return e;
+  if (auto e = check_finite("action", t.action)) return e;
+  if (auto e = check_finite("next_state", t.next_state)) return e;
   if (!std::isfinite(t.reward)) return std::string("reward is not finite");
   for (size_t i = 0; i < t.action.size(); ++i)
     if (t.action[i] < -1.0f || t.action[i] > 1.0f) return "action[" + std::to_string(i) + "] is outside [-1, 1]";
@@ -137,6 +144,8 @@ Invalid validate(const LeaseGrant& g) {
 
 Invalid validate(const JobSpec& j) {
   if (auto e = require_id("job_id", j.job_id)) return e;
+  if (auto e = check_dim("state_dim", j.state_dim, kMaxStateDim)) return e;
+  if (auto e = check_dim("action_dim", j.action_dim, kMaxActionDim)) return e;
   if (auto e = validate(j.song_spec)) return e;
   if (auto e = validate(j.clip_spec)) return e;
   return std::nullopt;

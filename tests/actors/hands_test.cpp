@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "actors/env/mjcf.h"
+#include "actors/env/task.h"
 
 namespace pianola::env {
 namespace {
@@ -426,6 +427,33 @@ TEST(HandRegistry, EveryEntryBuildsCompilesAndSteps) {
     for (int i = 0; i < m->nq; ++i) moved += std::abs(d->qpos[i] - m->qpos0[i]);
     EXPECT_GT(moved, 0.1);
   }
+}
+
+// What a learner announces for a hand (transition_dims, no model compiled) is what that hand's env
+// gives; the default hand gives the wire's Shadow sizes.
+TEST(HandRegistry, EveryEntrysTransitionDimsMatchItsEnv) {
+  for (const HandSpec& spec : hand_registry()) {
+    SCOPED_TRACE(spec.name);
+    SceneConfig config;
+    config.hand = spec.name;
+    auto dims = transition_dims(config);
+    ASSERT_TRUE(dims.ok()) << dims.status().message();
+    auto scene = build_scene(config);
+    ASSERT_TRUE(scene.ok()) << scene.status().message();
+    PianoEnv env(*scene, TaskConfig{});
+    EXPECT_EQ(dims->state, env.dims().state);
+    EXPECT_EQ(dims->action, env.dims().action);
+    EXPECT_EQ(dims->state + kGoalDim, env.observation_dim());
+  }
+  auto shadow = transition_dims(SceneConfig{});
+  ASSERT_TRUE(shadow.ok());
+  EXPECT_EQ(shadow->state, kStateDim);
+  EXPECT_EQ(shadow->action, kActionDim);
+  SceneConfig unknown;
+  unknown.hand = "allegro_v9";
+  auto bad = transition_dims(unknown);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("scene.hand = 'allegro_v9'"), std::string::npos);
 }
 
 TEST(HandPlacementCheck, AcceptsTheReferencePlacementsAndNamesWhatIsWrong) {

@@ -30,7 +30,7 @@ TEST(Validate, TransitionChecksLengthsFinitenessRangeAndJob) {
   auto t = good();
   t.state.pop_back();
   ASSERT_TRUE(validate(t).has_value());
-  EXPECT_NE(validate(t)->find("state has 164 values, expected 165"), std::string::npos) << *validate(t);
+  EXPECT_NE(validate(t)->find("next_state has 165 values, expected 164"), std::string::npos) << *validate(t);
   t = good();
   t.next_state[3] = std::numeric_limits<float>::quiet_NaN();
   EXPECT_NE(validate(t).value_or("").find("next_state[3] is not finite"), std::string::npos);
@@ -43,6 +43,41 @@ TEST(Validate, TransitionChecksLengthsFinitenessRangeAndJob) {
   t = good();
   t.job_id.clear();
   EXPECT_NE(validate(t).value_or("").find("job_id"), std::string::npos);
+}
+
+// Another hand's sizes pass (the learner checks them against its job); sizes no hand has do not.
+TEST(Validate, TransitionSizesAreBoundedNotShadowSized) {
+  auto t = good();
+  t.state.assign(40, 0.0f);
+  t.next_state.assign(40, 0.0f);
+  t.action.assign(7, 0.0f);
+  EXPECT_FALSE(validate(t).has_value()) << *validate(t);
+  t.state.clear();
+  t.next_state.clear();
+  EXPECT_NE(validate(t).value_or("").find("state has 0 values, expected 1..1024"), std::string::npos);
+  t = good();
+  t.state.assign(kMaxStateDim + 1, 0.0f);
+  t.next_state = t.state;
+  EXPECT_NE(validate(t).value_or("").find("state has 1025 values, expected 1..1024"), std::string::npos);
+  t = good();
+  t.action.assign(kMaxActionDim + 1, 0.0f);
+  EXPECT_NE(validate(t).value_or("").find("action has 129 values, expected 1..128"), std::string::npos);
+}
+
+TEST(Validate, JobSpecDeclaresBoundedSizes) {
+  JobSpec j;
+  j.job_id = "j";
+  j.song_spec.song_id = "s";
+  j.song_spec.stretch = 1;
+  j.clip_spec.num_steps = 10;
+  j.state_dim = kStateDim;
+  j.action_dim = kActionDim;
+  EXPECT_FALSE(validate(j).has_value()) << *validate(j);
+  j.state_dim = 0;
+  EXPECT_NE(validate(j).value_or("").find("state_dim has 0 values"), std::string::npos);
+  j.state_dim = kStateDim;
+  j.action_dim = kMaxActionDim + 1;
+  EXPECT_NE(validate(j).value_or("").find("action_dim has 129 values"), std::string::npos);
 }
 
 TEST(Validate, TransitionBatchNeedsOneToSixtyFourValidTransitionsOfItsJobAndActor) {
