@@ -3,9 +3,13 @@
 # light ones (torch/types.h, torch/autograd.h, torch/utils.h, torch/cuda.h; not torch/torch.h, whose
 # nn/optim/data/serialize parts are unused): about 20 s per TU. Torch's include directories come from
 # imported targets, so they are -isystem.
-add_library(pianola_learner STATIC droq_config.cpp rate_limiter.cpp replay.cpp droq.cpp service.cpp leased.cpp)
+# pianola_droq_config: DroqConfig and its field table alone, without libtorch, so that the commands
+# that start learners from the pianola binary (train, up) check droq.* keys before starting any.
+add_library(pianola_droq_config STATIC droq_config.cpp)
+target_link_libraries(pianola_droq_config PUBLIC pianola_common PRIVATE pianola_warnings)
+add_library(pianola_learner STATIC rate_limiter.cpp replay.cpp droq.cpp service.cpp leased.cpp)
 target_compile_options(pianola_learner PRIVATE ${TORCH_CXX_FLAGS})
-target_link_libraries(pianola_learner PUBLIC pianola_common pianola_dds pianola_music pianola_scheduling
+target_link_libraries(pianola_learner PUBLIC pianola_common pianola_droq_config pianola_dds pianola_music pianola_scheduling
                       PRIVATE ${TORCH_LIBRARIES} pianola_policy pianola_checkpoint pianola_warnings)
 add_subdirectory(commands)  # pianola_learner_commands: pianola learner
 add_subdirectory(bench)     # pianola_learner_bench: pianola bench learner

@@ -34,13 +34,15 @@ struct DroqConfig {
   int threads = 1;                            // intra-op threads for libtorch
   bool cuda = false;                          // use CUDA when the linked libtorch has it
 
-  // "droq.hidden = 256" ... one line per field, sorted.
+  // "droq.hidden = 256" ... one line per field, sorted; doubles in their shortest exact form.
   std::map<std::string, std::string> to_key_values() const;
   // Applies "droq.*" keys of `kv` over the defaults; unknown "droq." keys and bad values are
   // errors naming the key, the value and the expected form. Other prefixes are ignored (so a
-  // checkpoint's whole metadata may be passed). Numbers are strict: whole numbers for ints, plain
-  // finite decimals for doubles (no spaces, hex, inf or nan); bools are true or false. The result is
-  // validated.
+  // checkpoint's whole metadata may be passed). Parsing is the common field table's
+  // (common/config.h): whole numbers for ints, plain finite decimals for doubles (no spaces, hex,
+  // inf or nan); bools are true or false; every size has an upper bound (droq.replay_capacity at
+  // most 1e8, droq.batch_size and droq.hidden at most 65536, droq.threads 1024, ...). The result
+  // is validated.
   static Result<DroqConfig> from_key_values(const std::map<std::string, std::string>& kv);
   // Names the first field out of range.
   Status validate() const;

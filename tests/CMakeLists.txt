@@ -23,7 +23,9 @@ function(pianola_test name domain)
   gtest_discover_tests(${name} PROPERTIES TIMEOUT 180 RUN_SERIAL ${serial} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp)
+pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp common/config_test.cpp)
+# common/config.h: the env's and DroQ's tables on it (DroQ's without libtorch).
+pianola_test(common_config_tables_test 0 common/config_tables_test.cpp LIBS pianola_env pianola_droq_config)
 # common/music (MIDI, trajectories) and common/policy (the Eigen policy).
 pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
 pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)

@@ -333,7 +333,7 @@ TEST(DroqConfig, KeyValuesRoundTripAndRejection) {
   c.lr = 1e-4;
   c.weight_decay = 1e-6;
   c.discount = 0.8;
-  c.replay_capacity = 123456789012;
+  c.replay_capacity = 100000000;
   c.threads = 2;
   auto kv = c.to_key_values();
   EXPECT_EQ(kv.at("droq.hidden"), "128");
@@ -344,7 +344,7 @@ TEST(DroqConfig, KeyValuesRoundTripAndRejection) {
   auto back = DroqConfig::from_key_values(kv);
   ASSERT_TRUE(back.ok()) << back.status().message();
   EXPECT_EQ(back->to_key_values(), c.to_key_values());
-  EXPECT_EQ(back->replay_capacity, 123456789012);
+  EXPECT_EQ(back->replay_capacity, 100000000);
   EXPECT_EQ(back->lr, 1e-4);
 
   // Defaults for absent keys.
