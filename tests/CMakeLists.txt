@@ -24,8 +24,10 @@ function(pianola_test name domain)
 endfunction()
 
 pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp common/config_test.cpp)
-# common/config.h: the env's and DroQ's tables on it (DroQ's without libtorch).
+# common/config.h: the env's and DroQ's tables on it (DroQ's without libtorch), and a bad job config
+# refused by train, learner and up before anything starts (the real binaries).
 pianola_test(common_config_tables_test 0 common/config_tables_test.cpp LIBS pianola_env pianola_droq_config)
+pianola_test(common_config_cli_test 68 common/config_cli_test.cpp)
 # common/music (MIDI, trajectories) and common/policy (the Eigen policy).
 pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
 pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)

@@ -6,6 +6,7 @@
 #include "common/music/builtin.h"
 #include "common/music/midi.h"
 #include "common/checkpoint/archive.h"
+#include "common/config.h"
 #include "common/process.h"
 
 namespace pianola {
@@ -59,7 +60,7 @@ Result<Song> song_from_args(const Args& args) {
   return *s;
 }
 
-Result<std::map<std::string, std::string>> config_from_args(const Args& args) {
+Result<std::map<std::string, std::string>> config_from_args(const Args& args, const std::vector<ConfigCheck>& checks) {
   std::map<std::string, std::string> kv;
   if (auto file = args.get("config")) {
     auto bytes = read_file(*file);
@@ -84,6 +85,11 @@ Result<std::map<std::string, std::string>> config_from_args(const Args& args) {
   }
   if (auto r = args.get("reward")) kv["task.reward"] = *r;
   if (auto h = args.get("hand")) kv["scene.hand"] = *h;
+  // Keys first (a typo in a prefix is the likeliest mistake), then each component's fields, then the
+  // text of every value (a component's table says more about its own values than this would).
+  for (const auto& [key, value] : kv) PIANOLA_RETURN_IF_ERROR(config::check_job_config_key(key));
+  for (const ConfigCheck& check : checks) PIANOLA_RETURN_IF_ERROR(check(kv));
+  for (const auto& [key, value] : kv) PIANOLA_RETURN_IF_ERROR(config::check_value_text(key, value));
   return kv;
 }
 

@@ -2,6 +2,7 @@
 // start and error exit every command shares.
 #pragma once
 
+#include <functional>
 #include <map>
 #include <string>
 #include <variant>
@@ -21,8 +22,19 @@ std::vector<FlagSpec> config_flags();
 std::vector<FlagSpec> job_flags(const std::vector<FlagSpec>& extra = {});
 
 Result<Song> song_from_args(const Args& args);
-// The effective config: file, then --set, then --reward/--hand; validated by each component later.
-Result<std::map<std::string, std::string>> config_from_args(const Args& args);
+
+// One component's check of the keys it owns in a job's config, e.g.
+//   [](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); }
+// common/ cannot include the components' headers (floor 0), so the commands, which can, pass their
+// checks in; each ignores the keys of other prefixes.
+using ConfigCheck = std::function<Status(const std::map<std::string, std::string>&)>;
+
+// The effective config: file, then --set, then --reward/--hand, checked as a whole before anything
+// starts: every key well formed with a known prefix (config::check_job_config_key), every check in
+// `checks` (each component's strict table), every value free of surrounding spaces and control
+// characters (so that it can be stored: checkpoints, JobSpec). The first failure is an
+// invalid_argument of one line naming the key.
+Result<std::map<std::string, std::string>> config_from_args(const Args& args, const std::vector<ConfigCheck>& checks);
 
 // "<song title>-<song id prefix>-c<clip>", a readable and stable job id.
 std::string default_job_id(const Song& song, uint32_t clip);

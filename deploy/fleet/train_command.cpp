@@ -9,6 +9,7 @@
 #include <thread>
 #include <unistd.h>
 
+#include "actors/env/config.h"
 #include "deploy/fleet/commands.h"
 #include "common/cli/job_args.h"
 #include "common/cli/args.h"
@@ -16,6 +17,7 @@
 #include "common/process.h"
 #include "common/shutdown.h"
 #include "common/dds/topics.h"
+#include "learner/droq_config.h"
 
 namespace pianola {
 namespace {
@@ -34,6 +36,15 @@ constexpr const char* kUsage =
     "same --out resumes.\n";
 
 int fail(const Status& st) { return command_failure("train", st); }
+
+// The children's config, checked whole before any child starts (each would refuse it, but later,
+// once per child, and with the others already running): the env's keys and DroQ's, by their own
+// tables. DroQ's is pianola_droq_config, which links no libtorch (learner/CMakeLists.txt); the env's
+// is in pianola_env, which this binary links anyway.
+std::vector<ConfigCheck> job_config_checks() {
+  return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
+}
 
 struct Progress {
   std::mutex mu;
@@ -62,6 +73,7 @@ int run(int argc, char** argv) {
   for (const Status& st : {clip.status(), nactors.status(), eval_every.status()})
     if (!st.ok()) return fail(st);
   const std::string job = args->get_or("job", default_job_id(*song, static_cast<uint32_t>(*clip)));
+  if (auto config = config_from_args(*args, job_config_checks()); !config.ok()) return fail(config.status());
 
   const BusOptions bo = args->bus_options();
   const std::vector<std::string> dds = bus_flags(bo);

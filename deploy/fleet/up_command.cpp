@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include "common/music/builtin.h"
+#include "actors/env/config.h"
 #include "deploy/fleet/commands.h"
 #include "common/cli/job_args.h"
 #include "deploy/fleet/supervisor.h"
@@ -26,6 +27,7 @@
 #include "common/process.h"
 #include "common/shutdown.h"
 #include "common/dds/topics.h"
+#include "learner/droq_config.h"
 #include "common/scheduling/client.h"
 
 namespace pianola {
@@ -46,6 +48,15 @@ constexpr const char* kUsage =
     "Children's logs go to DIR/logs/.\n";
 
 int fail(const Status& st) { return command_failure("up", st); }
+
+// The children's config, checked whole before any child starts (each would refuse it, but later,
+// once per child, and with the others already running): the env's keys and DroQ's, by their own
+// tables. DroQ's is pianola_droq_config, which links no libtorch (learner/CMakeLists.txt); the env's
+// is in pianola_env, which this binary links anyway.
+std::vector<ConfigCheck> job_config_checks() {
+  return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
+}
 
 struct Live {
   std::mutex mu;
@@ -89,6 +100,7 @@ int run(int argc, char** argv) {
                                  std::to_string(BusOptions{}.max_participants_per_host) +
                                  " fit (run more on other hosts, see deploy/CLUSTER.md)"));
   if (!(*lease >= 2)) return fail(invalid_argument("--lease must be at least 2 s"));
+  if (auto config = config_from_args(*args, job_config_checks()); !config.ok()) return fail(config.status());
 
   // The song set.
   std::vector<Song> songs;

@@ -7,6 +7,7 @@
 #include "common/cli/args.h"
 #include "common/json.h"
 #include "common/log.h"
+#include "learner/droq_config.h"
 #include "learner/leased.h"
 #include "learner/service.h"
 
@@ -45,16 +46,21 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
 
 int fail(const Status& st) { return command_failure("learner", st); }
 
+// The whole effective config is checked before anything starts: the env's keys too (the actors
+// use them, but a typo should stop the job here, not on every actor) and DroQ's.
+std::vector<ConfigCheck> job_config_checks() {
+  return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
+}
+
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
   for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "target-f1", "seed"})
     if (args.has(per_job))
       return fail(invalid_argument(std::string("--") + per_job +
                                    " comes with each lease under --scheduler (give it to `pianola submit`)"));
-  auto config = config_from_args(args);
+  auto config = config_from_args(args, job_config_checks());
   if (!config.ok()) return fail(config.status());
-  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok())
-    return fail(env_settings.status());
   auto publish = args.get_int("publish-every", 50, 1, 1000000);
   auto lag = args.get_int("max-policy-lag", 50, 1, 1000000);
   auto ckpt = args.get_double("checkpoint-every", 30);
@@ -95,12 +101,8 @@ int learner_command_main(int argc, char** argv) {
   if (args->has("scheduler")) return run_scheduled(*args);
   auto song = song_from_args(*args);
   if (!song.ok()) return fail(song.status());
-  auto config = config_from_args(*args);
+  auto config = config_from_args(*args, job_config_checks());
   if (!config.ok()) return fail(config.status());
-  // The task settings are the actors' to use, but a typo should stop the job here, not on every actor.
-  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok()) {
-    return fail(env_settings.status());
-  }
   auto clip = args->get_int("clip", 0, 0, 100000);
   auto steps = args->get_int("steps", 100000, 1, 1LL << 50);
   auto seed = args->get_int("seed", 1, 0, 1LL << 62);
