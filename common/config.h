@@ -24,7 +24,7 @@
 //     nearest field.
 // Errors are invalid_argument, one line, naming the key, the value and what is expected, e.g.
 //   config key 'droq.replay_capacity' = '1e12': expected a whole number in [1, 100000000]
-//   droq.dropout = 1.5 is out of range: expected a decimal number in [0, 1)
+//   droq.dropout = 1.5 is out of range: expected a finite decimal number in [0, 1)
 //
 // A job's whole config is checked as well: every key must be well formed (letters, digits, '_',
 // '.', '-'), its value free of surrounding whitespace and control characters, and its prefix one of

@@ -42,7 +42,8 @@ const Table<Demo>& demo_table() {
                              Range{-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
                                    false, false, true}),
           double_field<Demo>("extra.precise", &Demo::precise, above(0), DoubleFormat::kSignificant17),
-          string_field<Demo>("demo.name", [](auto& d) -> auto& { return d.name; }),  // any callable
+          string_field<Demo>(
+              "demo.name", [](auto& d) -> auto& { return d.name; }),  // any callable
           string_field<Demo>("demo.flavour", &Demo::flavour, {"a", "b"}),
           enum_field<Demo>("demo.mode", &Demo::mode,
                            std::vector<std::pair<std::string, Demo::Mode>>{{"fast", Demo::Mode::kFast},
