@@ -1,15 +1,16 @@
 #include "common/scheduling/client.h"
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
 
 #include "common/checkpoint/archive.h"
+#include "common/dds/topics.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/dds/topics.h"
 
 namespace pianola::scheduler {
 namespace {
@@ -152,6 +153,58 @@ Result<LeaseEndpoints> open_lease_endpoints(Bus& bus, const std::function<bool(c
   return e;
 }
 
+LeaseRequest make_lease_request(const std::string& worker_id, WorkerRole role, const std::vector<JobKind>& kinds,
+                                const std::string& host, uint64_t seq) {
+  LeaseRequest req;
+  req.request_id = worker_id + "#" + std::to_string(seq);
+  req.worker_id = worker_id;
+  req.role = role;
+  req.kinds = kinds;
+  req.slots = 1;
+  req.host = host;
+  return req;
+}
+
+std::optional<uint64_t> lease_request_seq(const std::string& request_id) {
+  const auto hash = request_id.rfind('#');
+  if (hash == std::string::npos) return std::nullopt;
+  uint64_t seq = 0;
+  const char* end = request_id.data() + request_id.size();
+  auto [p, ec] = std::from_chars(request_id.data() + hash + 1, end, seq);
+  if (ec != std::errc() || p != end) return std::nullopt;
+  return seq;
+}
+
+Heartbeat make_heartbeat(const std::string& worker_id, WorkerRole role, const std::string& host,
+                         const LeaseProgress* lease) {
+  Heartbeat hb;
+  hb.worker_id = worker_id;
+  hb.role = role;
+  hb.host = host;
+  hb.unix_s = unix_now();
+  if (lease != nullptr) hb.leases.push_back(*lease);
+  return hb;
+}
+
+JobResult make_job_result(const std::string& worker_id, const std::string& lease_id, const std::string& job_id,
+                          JobOutcome outcome, const std::string& reason, float final_f1, uint64_t env_steps,
+                          uint64_t checkpoint_version) {
+  JobResult r;
+  r.lease_id = lease_id;
+  r.job_id = job_id;
+  r.worker_id = worker_id;
+  r.outcome = outcome;
+  r.reason = reason;
+  r.final_f1 = std::isfinite(final_f1) ? final_f1 : 0.0f;
+  r.env_steps = env_steps;
+  r.checkpoint_version = checkpoint_version;
+  return r;
+}
+
+bool revokes(const LeaseRevocation& r, const std::string& lease_id, const std::string& job_id) {
+  return r.lease_id == lease_id || (r.lease_id.empty() && r.job_id == job_id);
+}
+
 // ---- LeaseClient ---------------------------------------------------------------------------------
 
 LeaseClient::LeaseClient(Bus& bus, LeaseClientOptions options) : bus_(bus), options_(std::move(options)) {}
@@ -208,15 +261,14 @@ void LeaseClient::on_grant(const LeaseGrant& g) {
   cv_.notify_all();
   for (const auto& extra : give_back) {
     log_line(LogLevel::kInfo, "lease", options_.worker_id + " gives back the extra lease " + extra.lease_id);
-    (void)send_result(extra, JobOutcome::kReleased, "an extra grant: the worker holds a lease already", 0, 0, 0);
+    (void)send_result(extra, JobOutcome::kReleased, std::string(kExtraGrantReason), 0, 0, 0);
   }
 }
 
 void LeaseClient::on_revocation(const LeaseRevocation& r) {
   {
     std::lock_guard lock(mu_);
-    if (!current_ || (r.lease_id != current_->lease_id && !(r.lease_id.empty() && r.job_id == current_->job_id)))
-      return;
+    if (!current_ || !revokes(r, current_->lease_id, current_->job_id)) return;
     if (!lost_) log_line(LogLevel::kWarn, "lease", options_.worker_id + ": lost " + current_->job_id + ": " + r.reason);
     lost_ = true;
   }
@@ -239,13 +291,8 @@ std::optional<LeaseGrant> LeaseClient::acquire(const std::function<bool()>& stop
       return current_;
     }
     if (Clock::now() >= next_request) {
-      LeaseRequest req;
-      req.request_id = options_.worker_id + "#" + std::to_string(++requests_sent_);
-      req.worker_id = options_.worker_id;
-      req.role = options_.role;
-      req.kinds = options_.kinds;
-      req.slots = 1;
-      req.host = options_.host;
+      const LeaseRequest req =
+          make_lease_request(options_.worker_id, options_.role, options_.kinds, options_.host, ++requests_sent_);
       lock.unlock();
       const Status st = lease_.requests.write(req);
       lock.lock();
@@ -277,15 +324,8 @@ void LeaseClient::drop() {
 
 Status LeaseClient::send_result(const LeaseGrant& lease, JobOutcome outcome, const std::string& reason, float f1,
                                 uint64_t env_steps, uint64_t checkpoint_version) {
-  JobResult r;
-  r.lease_id = lease.lease_id;
-  r.job_id = lease.job_id;
-  r.worker_id = options_.worker_id;
-  r.outcome = outcome;
-  r.reason = reason;
-  r.final_f1 = std::isfinite(f1) ? f1 : 0.0f;
-  r.env_steps = env_steps;
-  r.checkpoint_version = checkpoint_version;
+  const JobResult r = make_job_result(options_.worker_id, lease.lease_id, lease.job_id, outcome, reason, f1, env_steps,
+                                      checkpoint_version);
   if (!lease_.results.wait_for_readers(1, std::chrono::seconds(10)))
     log_line(LogLevel::kWarn, "lease",
              "no scheduler matched within 10 s; sending the result of " + lease.job_id +
@@ -312,17 +352,11 @@ Status LeaseClient::finish(JobOutcome outcome, const std::string& reason, float 
 void LeaseClient::heartbeat_loop() {
   std::unique_lock lock(mu_);
   while (!stopping_) {
-    Heartbeat hb;
-    hb.worker_id = options_.worker_id;
-    hb.role = options_.role;
-    hb.host = options_.host;
-    hb.unix_s = unix_now();
+    const bool held = current_ && !lost_;
+    const Heartbeat hb = make_heartbeat(options_.worker_id, options_.role, options_.host, held ? &progress_ : nullptr);
     double period = options_.heartbeat_every_s > 0 ? options_.heartbeat_every_s : 2.0;
-    if (current_ && !lost_) {
-      hb.leases.push_back(progress_);
-      if (options_.heartbeat_every_s <= 0 && current_->lease_timeout_s > 0)
-        period = std::min(period, current_->lease_timeout_s / 3);
-    }
+    if (held && options_.heartbeat_every_s <= 0 && current_->lease_timeout_s > 0)
+      period = std::min(period, current_->lease_timeout_s / 3);
     lock.unlock();
     (void)lease_.heartbeats.write(hb);
     lock.lock();

@@ -66,6 +66,28 @@ Result<LeaseEndpoints> open_lease_endpoints(Bus& bus, const std::function<bool(c
                                             std::function<void(const LeaseGrant&)> on_grant,
                                             std::function<void(const LeaseRevocation&)> on_revocation);
 
+// The lease protocol's messages and rules as a worker writes and reads them: LeaseClient is made of
+// these, and so are the virtual workers of `pianola bench scheduler` (many workers in one process,
+// over one LeaseEndpoints), so that both speak one protocol.
+//
+// A request for one slot, the worker's `seq`-th: request_id "<worker_id>#<seq>" (a grant echoes it).
+LeaseRequest make_lease_request(const std::string& worker_id, WorkerRole role, const std::vector<JobKind>& kinds,
+                                const std::string& host, uint64_t seq);
+// The `seq` of a request id that make_lease_request wrote, nullopt for any other.
+std::optional<uint64_t> lease_request_seq(const std::string& request_id);
+// A heartbeat stamped with unix_now(), carrying `lease` (nullptr: none held).
+Heartbeat make_heartbeat(const std::string& worker_id, WorkerRole role, const std::string& host,
+                         const LeaseProgress* lease);
+// The result of a lease; a final_f1 that is not finite is sent as 0.
+JobResult make_job_result(const std::string& worker_id, const std::string& lease_id, const std::string& job_id,
+                          JobOutcome outcome, const std::string& reason, float final_f1, uint64_t env_steps,
+                          uint64_t checkpoint_version);
+// Whether `r` revokes the lease `lease_id` of job `job_id`: it names that lease, or no lease and
+// that job.
+bool revokes(const LeaseRevocation& r, const std::string& lease_id, const std::string& job_id);
+// The reason a learner sends with an extra grant it gives back (OUTCOME_RELEASED).
+inline constexpr std::string_view kExtraGrantReason = "an extra grant: the worker holds a lease already";
+
 struct LeaseClientOptions {
   std::string worker_id;  // unique on the domain, e.g. "learner@host:pid"
   WorkerRole role = WorkerRole::kLearner;
