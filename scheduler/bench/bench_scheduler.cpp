@@ -1,10 +1,11 @@
 // `pianola bench scheduler`: the scheduler daemon at fleet scale. The real `pianola scheduler` runs
 // as a child process on a temporary database; for each fleet size, a few worker processes (hidden verb
 // `bench scheduler-workers`) each play many virtual learners over one DDS participant, speaking the
-// lease protocol with LeaseClient's own pieces (virtual_fleet.h): ask, hold the lease for a short random work time
-// while heartbeating, report success, ask again. Every fleet size works through fresh queues of 2,089 clips. Reported:
-// lease grants/s, grant latency (request written -> grant received), the scheduler's RSS over time and the database
-// size; checked afterwards against the database and the workers' own records: no job lost, none granted twice.
+// lease protocol with LeaseClient's own pieces (virtual_fleet.h): ask, hold the lease for a short
+// random work time while heartbeating, report success, ask again. Every fleet size works through
+// fresh queues of 2,089 clips. Reported: lease grants/s, grant latency (request written -> grant
+// received), the scheduler's RSS over time and the database size; checked afterwards against the
+// database and the workers' own records: no job lost, none granted twice.
 //
 // The pieces: virtual_fleet.{h,cpp} (the virtual workers), coordinator.{h,cpp} (fleet sizes, rounds,
 // checks), baseline.{h,cpp} (raw SQLite) and report.{h,cpp} (table, JSON); this file holds the flags
@@ -118,6 +119,34 @@ bool domain_given(int argc, char** argv) {
   return false;
 }
 
+// The flags of `bench scheduler` into `c`, and the scheduler's --batch (0: its own).
+Status parse_config(const Args& args, Config& c, long long& batch_out) {
+  auto sizes = parse_sizes(args.get_or("workers", "100,1000,10000"));
+  auto procs = args.get_int("processes", 2, 1, 64);
+  auto rounds = args.get_int("rounds", 3, 1, 1000);
+  auto work = args.get_double("work-ms", c.work_ms);
+  auto hb = args.get_double("heartbeat-s", c.heartbeat_s);
+  auto every = args.get_double("request-every-s", c.request_every_s);
+  auto timeout = args.get_double("round-timeout", c.round_timeout_s);
+  auto seed = args.get_int("seed", 1, 0, (1LL << 62));
+  auto batch = args.get_int("batch", 0, 0, 1 << 20);
+  for (const Status& st : {sizes.status(), procs.status(), rounds.status(), work.status(), hb.status(), every.status(),
+                           timeout.status(), seed.status(), batch.status()})
+    if (!st.ok()) return st;
+  if (!(*work >= 0 && *hb > 0 && *every > 0 && *timeout > 0))
+    return invalid_argument("--work-ms must be >= 0, --heartbeat-s, --request-every-s and --round-timeout > 0");
+  c.sizes = *sizes;
+  c.processes = static_cast<uint32_t>(*procs);
+  c.rounds = static_cast<uint32_t>(*rounds);
+  c.work_ms = *work;
+  c.heartbeat_s = *hb;
+  c.request_every_s = *every;
+  c.round_timeout_s = *timeout;
+  c.seed = static_cast<uint64_t>(*seed);
+  batch_out = *batch;
+  return Status::success();
+}
+
 }  // namespace
 
 int bench_scheduler_workers_main(int argc, char** argv) {
@@ -168,29 +197,8 @@ int bench_scheduler_main(int argc, char** argv) {
     return 0;
   }
   Config c;
-  auto sizes = parse_sizes(args->get_or("workers", "100,1000,10000"));
-  auto procs = args->get_int("processes", 2, 1, 64);
-  auto rounds = args->get_int("rounds", 3, 1, 1000);
-  auto work = args->get_double("work-ms", c.work_ms);
-  auto hb = args->get_double("heartbeat-s", c.heartbeat_s);
-  auto every = args->get_double("request-every-s", c.request_every_s);
-  auto timeout = args->get_double("round-timeout", c.round_timeout_s);
-  auto seed = args->get_int("seed", 1, 0, (1LL << 62));
-  auto batch = args->get_int("batch", 0, 0, 1 << 20);
-  for (const Status& st : {sizes.status(), procs.status(), rounds.status(), work.status(), hb.status(), every.status(),
-                           timeout.status(), seed.status(), batch.status()})
-    if (!st.ok()) return fail("scheduler", st);
-  if (!(*work >= 0 && *hb > 0 && *every > 0 && *timeout > 0))
-    return fail("scheduler", invalid_argument("--work-ms must be >= 0, --heartbeat-s, --request-every-s and "
-                                              "--round-timeout > 0"));
-  c.sizes = *sizes;
-  c.processes = static_cast<uint32_t>(*procs);
-  c.rounds = static_cast<uint32_t>(*rounds);
-  c.work_ms = *work;
-  c.heartbeat_s = *hb;
-  c.request_every_s = *every;
-  c.round_timeout_s = *timeout;
-  c.seed = static_cast<uint64_t>(*seed);
+  long long batch = 0;
+  if (Status st = parse_config(*args, c, batch); !st.ok()) return fail("scheduler", st);
   const bool json = args->has("json");
   BusOptions bo = args->bus_options();
   if (!domain_given(argc, argv)) bo.domain = kDefaultDomain;
@@ -216,7 +224,7 @@ int bench_scheduler_main(int argc, char** argv) {
 
   const std::string db = dir + "/scheduler.db";
   std::vector<std::string> sargv = {self_executable(), "scheduler", "--db", db};
-  if (*batch > 0) sargv.insert(sargv.end(), {"--batch", std::to_string(*batch)});
+  if (batch > 0) sargv.insert(sargv.end(), {"--batch", std::to_string(batch)});
   const auto dds = bus_flags(bo);
   sargv.insert(sargv.end(), dds.begin(), dds.end());
   ChildProcess::Options so;
