@@ -180,14 +180,12 @@ MlpPolicy::~MlpPolicy() = default;
 int MlpPolicy::observation_dim() const { return static_cast<int>(impl_->hidden.front().weight.cols()); }
 int MlpPolicy::action_dim() const { return static_cast<int>(impl_->mean.weight.rows()); }
 
-void MlpPolicy::mean_action(std::span<const float> obs, std::span<float> action) {
-  PIANOLA_CHECK(action.size() == static_cast<size_t>(action_dim()), "action size mismatch");
+void MlpPolicy::do_mean_action(std::span<const float> obs, std::span<float> action) {
   impl_->forward(obs, /*with_std=*/false);
   for (size_t i = 0; i < action.size(); ++i) action[i] = std::tanh(impl_->mean_out[static_cast<Eigen::Index>(i)]);
 }
 
-void MlpPolicy::sample_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action) {
-  PIANOLA_CHECK(action.size() == static_cast<size_t>(action_dim()), "action size mismatch");
+void MlpPolicy::do_sample_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action) {
   impl_->forward(obs, /*with_std=*/true);
   std::normal_distribution<float> normal(0.0f, 1.0f);
   for (size_t i = 0; i < action.size(); ++i) {

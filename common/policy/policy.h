@@ -9,7 +9,8 @@
 //   actor.mean.weight [act, 256] actor.mean.bias [act]
 //   actor.log_std.weight [act, 256] actor.log_std.bias [act]
 // (hidden width and depth come from the shapes). The learner exports exactly these.
-// Not thread-safe (it keeps work buffers); one per actor thread.
+// The first entry of the policy registry (common/policy/registry.h), which is how actors and
+// evaluators load it. Not thread-safe (it keeps work buffers); one per actor thread.
 #pragma once
 
 #include <memory>
@@ -19,13 +20,14 @@
 #include <vector>
 
 #include "common/messages.h"
+#include "common/policy/interface.h"
 #include "common/status.h"
 
 namespace pianola::policy {
 
 inline constexpr const char* kArchitecture = "droq-mlp-gelu-tanh-gaussian";
 
-class MlpPolicy {
+class MlpPolicy final : public Policy {
  public:
   // Validates names, shapes and finiteness; errors (invalid_argument) name the tensor and what is
   // wrong. Tensors outside "actor." (e.g. critics in a full checkpoint) are ignored; an unknown
@@ -34,22 +36,22 @@ class MlpPolicy {
 
   MlpPolicy(MlpPolicy&&) noexcept;
   MlpPolicy& operator=(MlpPolicy&&) noexcept;
-  ~MlpPolicy();
+  ~MlpPolicy() override;
 
-  int observation_dim() const;
-  int action_dim() const;
+  int observation_dim() const override;
+  int action_dim() const override;
 
-  // tanh(mean(obs)). obs.size() must be observation_dim() and action.size() action_dim()
-  // (PIANOLA_CHECK). Does not allocate; ~30 us for 1144 -> 256x3 -> 39 on one core.
-  void mean_action(std::span<const float> obs, std::span<float> action);
-  // tanh(mean + exp(clip(log_std)) * eps), eps[i] drawn in order i = 0..action_dim-1 from a
-  // std::normal_distribution<float>(0, 1) constructed per call, so the result depends only on the
-  // weights, obs and the state of `rng` (action_dim normal draws). Same size rules as mean_action.
-  void sample_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action);
+  // mean_action (Policy): tanh(mean(obs)). Does not allocate; ~30 us for 1144 -> 256x3 -> 39 on one
+  // core.
+  // sample_action (Policy): tanh(mean + exp(clip(log_std)) * eps), eps[i] drawn in order
+  // i = 0..action_dim-1 from a std::normal_distribution<float>(0, 1) constructed per call, so the
+  // result depends only on the weights, obs and the state of `rng` (action_dim normal draws).
 
  private:
   struct Impl;
   explicit MlpPolicy(std::unique_ptr<Impl> impl);
+  void do_mean_action(std::span<const float> obs, std::span<float> action) override;
+  void do_sample_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action) override;
   std::unique_ptr<Impl> impl_;
 };
 

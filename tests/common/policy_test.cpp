@@ -1,15 +1,20 @@
 // MlpPolicy against an independent double-precision reference written with plain loops, GELU
-// values from Python's math.erf, validation errors, sampling, and a timing print.
+// values from Python's math.erf, validation errors, sampling, a timing print, and the policy
+// registry (every entry built from synthetic tensors, run, and given broken ones).
 #include "common/policy/policy.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <utility>
 
 #include <gtest/gtest.h>
+
+#include "common/policy/registry.h"
 
 // Counts heap allocations, so the test can check that a forward pass allocates nothing. Eigen
 // allocates with malloc (not operator new), so malloc itself is interposed (glibc exports the
@@ -400,6 +405,149 @@ TEST(MlpPolicyValidation, UnknownActorTensorsAndDuplicatesAreRejected) {
   ts.push_back(ts.front());
   m = load_error(ts);
   EXPECT_NE(m.find("'actor.fc0.weight': appears twice"), std::string::npos) << m;
+}
+
+// ------------------------------------------------------------------------------------------------
+// The registry: every entry built from synthetic tensors of its own shapes, run, and broken.
+
+// Values for `shapes` scaled like torch's default Linear init (matrices U(-1/sqrt(in), 1/sqrt(in))),
+// so that every architecture sees pre-activations of order 1.
+std::vector<Tensor> synthetic_tensors(const std::vector<TensorShape>& shapes, std::mt19937_64& rng) {
+  std::vector<Tensor> out;
+  for (const TensorShape& s : shapes) {
+    size_t n = 1;
+    for (uint32_t d : s.shape) n *= d;
+    const float scale = s.shape.size() >= 2 ? 1.0f / std::sqrt(static_cast<float>(s.shape.back())) : 0.1f;
+    std::uniform_real_distribution<float> u(-scale, scale);
+    Tensor t{s.name, s.shape, {}};
+    t.values.reserve(n);
+    for (size_t i = 0; i < n; ++i) t.values.push_back(u(rng));
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+bool all_finite_in_unit_box(const std::vector<float>& a) {
+  return std::all_of(a.begin(), a.end(), [](float v) { return std::isfinite(v) && v >= -1.0f && v <= 1.0f; });
+}
+
+// The production dimensions and a small task, so both a wide and a narrow first layer are covered.
+constexpr std::pair<int, int> kRegistryDims[] = {{1144, 39}, {7, 3}};
+
+TEST(PolicyRegistry, NamesAreUniqueFindableAndTheDroqMlpComesFirst) {
+  const std::vector<PolicyArchitecture> reg = policy_registry();
+  ASSERT_FALSE(reg.empty());
+  EXPECT_EQ(reg.front().name, kArchitecture);
+  for (size_t i = 0; i < reg.size(); ++i) {
+    EXPECT_FALSE(reg[i].summary.empty()) << reg[i].name;
+    EXPECT_NE(reg[i].load, nullptr) << reg[i].name;
+    EXPECT_NE(reg[i].tensor_shapes, nullptr) << reg[i].name;
+    for (size_t j = i + 1; j < reg.size(); ++j) EXPECT_NE(reg[i].name, reg[j].name);
+    const auto found = find_policy_architecture(reg[i].name);
+    ASSERT_TRUE(found.has_value()) << reg[i].name;
+    EXPECT_EQ(found->name, reg[i].name);
+    EXPECT_NE(known_architectures().find(reg[i].name), std::string::npos) << known_architectures();
+  }
+  EXPECT_FALSE(find_policy_architecture("no-such-network").has_value());
+}
+
+TEST(PolicyRegistry, EveryEntryLoadsFromItsShapesAndActsFinitelyAndDeterministically) {
+  for (const PolicyArchitecture& arch : policy_registry()) {
+    for (const auto& [obs_dim, act_dim] : kRegistryDims) {
+      SCOPED_TRACE(arch.name + " " + std::to_string(obs_dim) + " -> " + std::to_string(act_dim));
+      std::mt19937_64 rng(21);
+      const std::vector<Tensor> ts = synthetic_tensors(arch.tensor_shapes(obs_dim, act_dim), rng);
+      Result<std::unique_ptr<Policy>> loaded = load_policy(arch.name, ts);
+      ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+      Policy& p = **loaded;
+      EXPECT_EQ(p.observation_dim(), obs_dim);
+      EXPECT_EQ(p.action_dim(), act_dim);
+      Result<std::unique_ptr<Policy>> twin = arch.load(ts);  // a second copy of the same weights
+      ASSERT_TRUE(twin.ok()) << twin.status().message();
+
+      const std::vector<float> zero(static_cast<size_t>(obs_dim), 0.0f);
+      for (const std::vector<float>& obs : {zero, random_obs(obs_dim, rng)}) {
+        std::vector<float> a(static_cast<size_t>(act_dim), 7.0f), b(a), c(a);
+        p.mean_action(obs, a);
+        p.mean_action(obs, b);
+        (*twin)->mean_action(obs, c);
+        EXPECT_TRUE(all_finite_in_unit_box(a));
+        EXPECT_EQ(a, b) << "mean_action twice on the same observation";
+        EXPECT_EQ(a, c) << "the same weights loaded twice";
+
+        std::mt19937_64 r1(5), r2(5);
+        std::vector<float> s1(a.size()), s2(a.size()), s3(a.size());
+        p.sample_action(obs, r1, s1);
+        (*twin)->sample_action(obs, r2, s2);
+        EXPECT_TRUE(all_finite_in_unit_box(s1));
+        EXPECT_EQ(s1, s2) << "sample_action with equally seeded streams";
+        p.sample_action(obs, r1, s3);  // the stream moved on: a different draw
+        EXPECT_NE(s1, s3);
+      }
+    }
+  }
+}
+
+// The DroQ entry's shapes are the learner's export, and loading through the registry runs the
+// network the double-precision reference computes.
+TEST(PolicyRegistry, TheDroqEntryRunsTheReferenceNetwork) {
+  const auto arch = find_policy_architecture(kArchitecture);
+  ASSERT_TRUE(arch.has_value());
+  std::mt19937_64 rng(22);
+  const std::vector<Tensor> ts = synthetic_tensors(arch->tensor_shapes(1144, 39), rng);
+  EXPECT_EQ(get(ts, "actor.fc0.weight").shape, (std::vector<uint32_t>{256, 1144}));
+  EXPECT_EQ(get(ts, "actor.fc2.weight").shape, (std::vector<uint32_t>{256, 256}));
+  EXPECT_EQ(get(ts, "actor.log_std.weight").shape, (std::vector<uint32_t>{39, 256}));
+  auto p = load_policy(kArchitecture, ts);
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  const std::vector<float> obs = random_obs(1144, rng);
+  std::vector<float> a(39);
+  (*p)->mean_action(obs, a);
+  const Reference ref = reference(ts, obs);
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], std::tanh(ref.mean[i]), 2e-5) << i;
+}
+
+std::string registry_error(const std::string& arch, const std::vector<Tensor>& ts) {
+  Result<std::unique_ptr<Policy>> p = load_policy(arch, ts);
+  if (p.ok()) return "";
+  EXPECT_EQ(p.status().code(), ErrorCode::kInvalidArgument);
+  return p.status().message();
+}
+
+// For every entry and every tensor it carries: an extra dimension, a missing value, or the tensor
+// gone is an invalid_argument (not an abort); the first two name the tensor.
+TEST(PolicyRegistry, EveryEntryRejectsWrongShapesWithAnErrorNamingTheTensor) {
+  for (const PolicyArchitecture& arch : policy_registry()) {
+    std::mt19937_64 rng(23);
+    const std::vector<Tensor> good = synthetic_tensors(arch.tensor_shapes(10, 4), rng);
+    ASSERT_EQ(registry_error(arch.name, good), "") << arch.name;
+    for (size_t i = 0; i < good.size(); ++i) {
+      const std::string& name = good[i].name;
+      SCOPED_TRACE(arch.name + " " + name);
+      std::vector<Tensor> ts = good;
+      ts[i].shape.push_back(1);  // same values, one more dimension
+      std::string m = registry_error(arch.name, ts);
+      EXPECT_NE(m.find("'" + name + "'"), std::string::npos) << m;
+
+      ts = good;
+      ts[i].values.pop_back();
+      m = registry_error(arch.name, ts);
+      EXPECT_NE(m.find("'" + name + "'"), std::string::npos) << m;
+
+      ts = good;
+      ts.erase(ts.begin() + static_cast<std::ptrdiff_t>(i));
+      EXPECT_NE(registry_error(arch.name, ts), "");
+    }
+  }
+}
+
+TEST(PolicyRegistry, AnUnknownArchitectureIsAnErrorNamingItAndTheKnownOnes) {
+  std::mt19937_64 rng(24);
+  const std::vector<Tensor> ts = synthetic_tensors(policy_registry().front().tensor_shapes(10, 4), rng);
+  const std::string m = registry_error("sac-mlp-relu", ts);
+  EXPECT_NE(m.find("'sac-mlp-relu'"), std::string::npos) << m;
+  for (const PolicyArchitecture& arch : policy_registry()) EXPECT_NE(m.find(arch.name), std::string::npos) << m;
+  EXPECT_NE(registry_error("", ts), "");
 }
 
 // ------------------------------------------------------------------------------------------------
