@@ -37,6 +37,7 @@ pianola_test(actors_hands_test 0 actors/hands_test.cpp LIBS pianola_env)
 pianola_test(actors_env_test 0 actors/env_test.cpp LIBS pianola_env pianola_music)
 pianola_test(actors_broadphase_test 0 actors/broadphase_test.cpp LIBS pianola_env pianola_music)
 pianola_test(actors_actuation_test 0 actors/actuation_test.cpp LIBS pianola_env pianola_music)
+pianola_test(actors_rollout_test 0 actors/rollout_test.cpp LIBS pianola_rollout pianola_policy pianola_music)
 
 # common/: archives, hashes, checkpoints over DDS.
 pianola_test(common_archive_test 0 common/archive_test.cpp)

@@ -2,12 +2,13 @@
 // Eigen policy (no libtorch) and the checkpoint's own task settings.
 #include <cstdio>
 
-#include "actors/env/config.h"
-#include "common/policy/policy.h"
 #include "actors/commands/commands.h"
-#include "common/cli/job_args.h"
+#include "actors/env/config.h"
+#include "actors/rollout/rollout.h"
 #include "common/checkpoint/archive.h"
+#include "common/cli/job_args.h"
 #include "common/json.h"
+#include "common/policy/registry.h"
 
 namespace pianola {
 namespace {
@@ -55,8 +56,9 @@ int run(int argc, char** argv) {
   }
   auto arch = archive->get("policy.architecture", path);
   if (!arch.ok()) return fail(arch.status().with_context("not a pianola specialist checkpoint"));
-  auto pol = policy::MlpPolicy::from_tensors(tensors, *arch);
-  if (!pol.ok()) return fail(pol.status().with_context(path));
+  auto loaded = policy::load_policy(*arch, tensors);
+  if (!loaded.ok()) return fail(loaded.status().with_context(path));
+  policy::Policy& pol = **loaded;
   auto settings = env::EnvSettings::from_key_values(archive->metadata);
   if (!settings.ok()) return fail(settings.status().with_context(path));
   auto song = song_from_args(*args);
@@ -83,26 +85,22 @@ int run(int argc, char** argv) {
   auto scene = env::build_scene(settings->scene);
   if (!scene.ok()) return fail(scene.status());
   env::PianoEnv penv(*scene, settings->task);
-  if (pol->observation_dim() != penv.observation_dim() || pol->action_dim() != penv.action_dim()) {
-    return fail(invalid_argument(path + ": the policy's dimensions (" + std::to_string(pol->observation_dim()) +
-                                 " -> " + std::to_string(pol->action_dim()) + ") do not match the task's (" +
+  if (pol.observation_dim() != penv.observation_dim() || pol.action_dim() != penv.action_dim()) {
+    return fail(invalid_argument(path + ": the policy's dimensions (" + std::to_string(pol.observation_dim()) + " -> " +
+                                 std::to_string(pol.action_dim()) + ") do not match the task's (" +
                                  std::to_string(penv.observation_dim()) + " -> " + std::to_string(penv.action_dim()) +
                                  ")"));
   }
   std::vector<ClipScore> scores;
-  std::vector<float> action(static_cast<size_t>(penv.action_dim()));
   for (uint32_t k : which) {
     auto t = std::make_shared<const music::NoteTrajectory>(
         traj->slice(static_cast<int>(clips[k].start_step), static_cast<int>(clips[k].num_steps)));
-    penv.reset(t);
+    const rollout::EpisodeResult r = rollout::run_episode(penv, std::move(t), rollout::mean_actions(pol));
     ClipScore s;
     s.clip = k;
-    while (!penv.done()) {
-      pol->mean_action(penv.observation(), action);
-      s.ret += penv.step(action).reward;
-    }
-    s.m = penv.metrics();
+    s.m = r.metrics;
     s.steps = s.m.steps;
+    s.ret = r.episode_return;
     scores.push_back(s);
   }
   env::EpisodeMetrics mean;
