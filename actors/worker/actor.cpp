@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <condition_variable>
+#include <cstdlib>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -9,12 +11,13 @@
 #include <unistd.h>
 
 #include "actors/env/config.h"
-#include "common/policy/policy.h"
+#include "actors/rollout/rollout.h"
 #include "common/checkpoint/archive.h"
+#include "common/dds/topics.h"
 #include "common/hash.h"
 #include "common/log.h"
+#include "common/policy/registry.h"
 #include "common/process.h"
-#include "common/dds/topics.h"
 #include "common/scheduling/client.h"
 
 namespace pianola::actor {
@@ -26,11 +29,348 @@ using Clock = std::chrono::steady_clock;
 struct PolicySlot {
   std::mutex mu;
   std::condition_variable cv;
-  std::shared_ptr<policy::MlpPolicy> policy;
+  std::shared_ptr<policy::Policy> policy;
   uint64_t version = 0;
   uint64_t env_steps = 0;
   bool fresh = false;
 };
+
+// The job's warm-up: exploration actions stay uniform until the learner has consumed this many env
+// steps (the learner's droq.warmup_steps; 5000 when the job's config does not say).
+int64_t warmup_steps(const std::map<std::string, std::string>& kv) {
+  int64_t warmup = 5000;
+  if (auto it = kv.find("droq.warmup_steps"); it != kv.end()) warmup = std::atoll(it->second.c_str());
+  return warmup;
+}
+
+// One run of run_actor: join the job, build its task, follow its weights, play episodes through the
+// rollout and publish what they produce. Only the stepping thread calls the methods; the DDS
+// callbacks touch the job and policy slots, under their mutexes.
+class Actor {
+ public:
+  Actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown)
+      : bus_(bus), o_(options), shutdown_(shutdown), who_("actor " + options.actor_id), host_(host_name()) {}
+
+  Status run();
+
+ private:
+  bool stopping() const { return shutdown_.requested() || (o_.stop && o_.stop()); }
+  bool episodes_left() const { return o_.max_episodes == 0 || static_cast<int64_t>(episodes_) < o_.max_episodes; }
+
+  Result<bool> join_job();
+  Status build_task();
+  Status follow_weights();
+  void on_weights(const PolicyWeights& w);
+  Status open_publishers();
+  void take_fresh();
+  bool wait_for_learner();
+  bool play_episode();
+  void choose_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action, bool eval);
+  void on_step(const rollout::StepView& step, uint64_t episode, bool eval);
+  void add_transition(const rollout::StepView& step, uint64_t episode);
+  void send_batch();
+  void publish_telemetry_if_due();
+  void publish_episode(const rollout::EpisodeResult& r, uint64_t episode, bool eval, uint64_t start_version,
+                       Clock::time_point t0);
+
+  Bus& bus_;
+  const ActorOptions& o_;
+  ShutdownSignal& shutdown_;
+  const std::string who_;
+  const std::string host_;
+
+  // The job, as announced (written by the jobs callback) and as joined.
+  std::mutex job_mu_;
+  std::condition_variable job_cv_;
+  std::optional<JobSpec> announced_;
+  JobSpec spec_;
+  int64_t warmup_ = 0;
+  std::shared_ptr<const music::NoteTrajectory> trajectory_;
+  std::unique_ptr<env::PianoEnv> env_;
+  int obs_dim_ = 0, act_dim_ = 0;  // the task's, read by the weights callback once it is subscribed
+
+  // The policy: the slot the weights callback fills, and the stepping thread's copy of it.
+  PolicySlot slot_;
+  LogRateLimiter bad_weights_log_;
+  std::shared_ptr<policy::Policy> current_;
+  uint64_t version_ = 0, policy_env_steps_ = 0;
+
+  // What the actor publishes.
+  Publisher<TransitionBatch> tr_pub_;
+  Publisher<EpisodeStats> ep_pub_;
+  Publisher<ActorTelemetry> tel_pub_;
+  TransitionBatch batch_;
+  size_t pending_ = 0;  // transitions of `batch_` in use; the vector keeps its elements' capacity
+  uint64_t env_steps_ = 0, episodes_ = 0;
+  // The current telemetry window.
+  Clock::time_point tel_time_;
+  uint64_t tel_steps_ = 0, inferences_ = 0;
+  double inference_s_ = 0;
+
+  // Last, so that they are destroyed first: their callbacks write the state above.
+  Subscription job_sub_, weights_sub_;
+};
+
+Status Actor::run() {
+  auto joined = join_job();
+  if (!joined.ok()) return joined.status();
+  if (!*joined) return Status::success();  // stopped before the job was announced
+  PIANOLA_RETURN_IF_ERROR(build_task());
+  PIANOLA_RETURN_IF_ERROR(follow_weights());
+  PIANOLA_RETURN_IF_ERROR(open_publishers());
+  log_line(LogLevel::kInfo, who_,
+           "job " + spec_.job_id + ": song " + spec_.song_spec.title + " clip " +
+               std::to_string(spec_.clip_spec.index) + " (" + std::to_string(trajectory_->num_steps()) + " steps)");
+  tel_time_ = Clock::now();
+  while (!stopping() && episodes_left()) {
+    if (!wait_for_learner()) break;
+    if (!play_episode()) break;  // shut down mid-episode
+  }
+  return Status::success();
+}
+
+// Subscribes to pianola/jobs and waits up to job_wait_s for this job's JobSpec. False: stopped first.
+Result<bool> Actor::join_job() {
+  SubscribeOptions<JobSpec> opts;
+  opts.want = [this](const JobSpec& j) { return j.job_id == o_.job_id; };
+  auto sub = bus_.subscribe<JobSpec>(
+      topics::kJobs,
+      [this](const JobSpec& j) {
+        std::lock_guard lock(job_mu_);
+        announced_ = j;
+        job_cv_.notify_all();
+      },
+      opts);
+  if (!sub.ok()) return sub.status();
+  job_sub_ = std::move(sub).value();
+  std::unique_lock lock(job_mu_);
+  const auto deadline =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o_.job_wait_s));
+  while (!announced_ && !stopping()) {
+    if (job_cv_.wait_until(lock, std::min(deadline, Clock::now() + std::chrono::milliseconds(200))) ==
+            std::cv_status::timeout &&
+        Clock::now() >= deadline) {
+      return not_found("job '" + o_.job_id + "' was not announced on " + std::string(topics::kJobs) + " within " +
+                       std::to_string(o_.job_wait_s) + " s: is its learner (or the scheduler) running on this domain?");
+    }
+  }
+  if (!announced_) return false;
+  spec_ = *announced_;
+  return true;
+}
+
+// The job's task settings, warm-up, clip and env.
+Status Actor::build_task() {
+  auto kv = parse_key_values(spec_.config, "the config of job '" + spec_.job_id + "'");
+  if (!kv.ok()) return kv.status();
+  auto settings = env::EnvSettings::from_key_values(*kv);
+  if (!settings.ok()) return settings.status().with_context("job '" + spec_.job_id + "'");
+  warmup_ = warmup_steps(*kv);
+  auto traj = music::clip_trajectory(spec_.song_spec, spec_.clip_spec);
+  if (!traj.ok()) return traj.status().with_context("job '" + spec_.job_id + "'");
+  trajectory_ = std::make_shared<const music::NoteTrajectory>(std::move(traj).value());
+  auto scene = env::build_scene(settings->scene);
+  if (!scene.ok()) return scene.status();
+  env_ = std::make_unique<env::PianoEnv>(*scene, settings->task);
+  obs_dim_ = env_->observation_dim();
+  act_dim_ = env_->action_dim();
+  return Status::success();
+}
+
+// Subscribes to pianola/weights for this job.
+Status Actor::follow_weights() {
+  SubscribeOptions<PolicyWeights> opts;
+  opts.want = [this](const PolicyWeights& w) { return w.job_id == o_.job_id; };
+  auto sub = bus_.subscribe<PolicyWeights>(
+      topics::kWeights, [this](const PolicyWeights& w) { on_weights(w); }, opts);
+  if (!sub.ok()) return sub.status();
+  weights_sub_ = std::move(sub).value();
+  return Status::success();
+}
+
+// The DDS callback: loads the weights through the policy registry and offers them to the stepping
+// thread; weights that do not load or do not fit the task are logged and ignored.
+void Actor::on_weights(const PolicyWeights& w) {
+  auto p = policy::load_policy(w.architecture, w.tensors);
+  if (!p.ok() || (*p)->observation_dim() != obs_dim_ || (*p)->action_dim() != act_dim_) {
+    bad_weights_log_.log(LogLevel::kWarn, who_,
+                         "ignoring weights v" + std::to_string(w.version) + ": " +
+                             (p.ok() ? "dimensions do not match the task" : p.status().message()));
+    return;
+  }
+  // Follow the topic: versions rise within one learner run, but a learner resumed from a checkpoint
+  // continues from the checkpoint's version, which may be lower than what the crashed one last
+  // published.
+  std::lock_guard lock(slot_.mu);
+  slot_.policy = std::move(p).value();
+  slot_.version = w.version;
+  slot_.env_steps = w.env_steps;
+  slot_.fresh = true;
+  slot_.cv.notify_all();
+}
+
+Status Actor::open_publishers() {
+  if (o_.batch_steps < 1 || o_.batch_steps > kMaxTransitionBatch)
+    return invalid_argument("batch_steps must be 1.." + std::to_string(kMaxTransitionBatch) + ", got " +
+                            std::to_string(o_.batch_steps));
+  auto tr = bus_.publisher<TransitionBatch>(topics::kTransitions);
+  if (!tr.ok()) return tr.status();
+  tr_pub_ = std::move(tr).value();
+  auto ep = bus_.publisher<EpisodeStats>(topics::kEpisodes);
+  if (!ep.ok()) return ep.status();
+  ep_pub_ = std::move(ep).value();
+  auto tel = bus_.publisher<ActorTelemetry>(topics::kActorTelemetry);
+  if (!tel.ok()) return tel.status();
+  tel_pub_ = std::move(tel).value();
+  batch_.job_id = spec_.job_id;
+  batch_.actor_id = o_.actor_id;
+  batch_.transitions.reserve(static_cast<size_t>(o_.batch_steps));
+  return Status::success();
+}
+
+// Switches to the newest weights, if any arrived since the last call.
+void Actor::take_fresh() {
+  std::lock_guard lock(slot_.mu);
+  if (!slot_.fresh) return;
+  current_ = slot_.policy;
+  version_ = slot_.version;
+  policy_env_steps_ = slot_.env_steps;
+  slot_.fresh = false;
+}
+
+// Waits for a policy and a learner reading this job's transitions. False: stopping.
+bool Actor::wait_for_learner() {
+  bool waiting_logged = false;
+  while (!stopping()) {
+    take_fresh();
+    if (current_ && tr_pub_.matched_readers() > 0) break;
+    if (!waiting_logged) {
+      log_line(LogLevel::kInfo, who_, "waiting for the learner of job " + spec_.job_id);
+      waiting_logged = true;
+    }
+    std::unique_lock lock(slot_.mu);
+    slot_.cv.wait_for(lock, std::chrono::milliseconds(200));
+  }
+  return !stopping();
+}
+
+// One episode through the rollout, seeded from (run seed, job, actor, episode). False: stopped before
+// its end (no statistics for a partial episode).
+bool Actor::play_episode() {
+  const uint64_t episode = episodes_++;
+  const bool eval = o_.eval_only || (o_.eval_every > 0 && (episode + 1) % static_cast<uint64_t>(o_.eval_every) == 0);
+  const auto t0 = Clock::now();
+  const uint64_t start_version = version_;
+  rollout::EpisodeOptions eo;
+  eo.seed = episode_seed(spec_.seed, spec_.job_id, o_.actor_id, episode);
+  eo.stop = [this] { return stopping(); };
+  eo.on_step = [&](const rollout::StepView& step) { on_step(step, episode, eval); };
+  const rollout::EpisodeResult r = rollout::run_episode(
+      *env_, trajectory_,
+      [&](std::span<const float> obs, std::mt19937_64& rng, std::span<float> action) {
+        choose_action(obs, rng, action, eval);
+      },
+      eo);
+  send_batch();  // what a shutdown mid-episode left
+  if (!r.complete) return false;
+  publish_episode(r, episode, eval, start_version, t0);
+  return true;
+}
+
+// Newer weights take over at this step. Uniform during the job's warm-up, the policy's mean in
+// evaluation episodes, a policy sample otherwise.
+void Actor::choose_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action, bool eval) {
+  take_fresh();
+  if (!eval && static_cast<int64_t>(policy_env_steps_) < warmup_) {
+    rollout::uniform_action(rng, action);
+    return;
+  }
+  const auto i0 = Clock::now();
+  if (eval)
+    current_->mean_action(obs, action);
+  else
+    current_->sample_action(obs, rng, action);
+  inference_s_ += std::chrono::duration<double>(Clock::now() - i0).count();
+  ++inferences_;
+}
+
+void Actor::on_step(const rollout::StepView& step, uint64_t episode, bool eval) {
+  ++env_steps_;
+  ++tel_steps_;
+  if (!eval) add_transition(step, episode);
+  publish_telemetry_if_due();
+}
+
+// Appends the step to the batch (the 165-float state, not the goal window); sends the batch when it
+// is full or the episode ended.
+void Actor::add_transition(const rollout::StepView& step, uint64_t episode) {
+  if (batch_.transitions.size() <= pending_) {  // a new element: the job's constant fields once
+    Transition& fresh = batch_.transitions.emplace_back();
+    fresh.job_id = spec_.job_id;
+    fresh.actor_id = o_.actor_id;
+    fresh.clip_index = spec_.clip_spec.index;
+  }
+  Transition& tr = batch_.transitions[pending_++];
+  tr.episode = episode;
+  tr.step = static_cast<uint32_t>(step.t);
+  tr.policy_version = version_;
+  tr.state.assign(step.observation.begin() + kGoalDim, step.observation.end());
+  tr.action.assign(step.action.begin(), step.action.end());
+  tr.reward = step.result.reward;
+  tr.next_state.assign(step.next_observation.begin() + kGoalDim, step.next_observation.end());
+  tr.terminal = step.result.terminal;
+  tr.truncated = step.result.truncated;
+  if (static_cast<int>(pending_) == o_.batch_steps || step.done) send_batch();
+}
+
+void Actor::send_batch() {
+  if (pending_ == 0) return;
+  batch_.transitions.resize(pending_);
+  const Status st = tr_pub_.write(batch_);
+  if (!st.ok()) log_line(LogLevel::kWarn, who_, std::to_string(pending_) + " transitions not sent: " + st.message());
+  pending_ = 0;
+}
+
+// An ActorTelemetry once a second: steps per second and mean inference time over the window.
+void Actor::publish_telemetry_if_due() {
+  if (Clock::now() - tel_time_ < std::chrono::seconds(1)) return;
+  const double dt = std::chrono::duration<double>(Clock::now() - tel_time_).count();
+  ActorTelemetry tel;
+  tel.actor_id = o_.actor_id;
+  tel.job_id = spec_.job_id;
+  tel.host = host_;
+  tel.policy_version = version_;
+  tel.env_steps = env_steps_;
+  tel.steps_per_s = static_cast<float>(static_cast<double>(tel_steps_) / dt);
+  tel.inference_ms = inferences_ ? static_cast<float>(1e3 * inference_s_ / static_cast<double>(inferences_)) : 0.0f;
+  tel.episodes = episodes_;
+  tel.unix_s = unix_now();
+  (void)tel_pub_.write(tel);
+  tel_time_ = Clock::now();
+  tel_steps_ = 0;
+  inference_s_ = 0;
+  inferences_ = 0;
+}
+
+void Actor::publish_episode(const rollout::EpisodeResult& r, uint64_t episode, bool eval, uint64_t start_version,
+                            Clock::time_point t0) {
+  EpisodeStats es;
+  es.job_id = spec_.job_id;
+  es.actor_id = o_.actor_id;
+  es.episode = episode;
+  es.clip_index = spec_.clip_spec.index;
+  es.policy_version = start_version;
+  es.mode = eval ? EpisodeMode::kEval : EpisodeMode::kExplore;
+  es.steps = static_cast<uint32_t>(r.metrics.steps);
+  es.episode_return = static_cast<float>(r.episode_return);
+  es.f1 = static_cast<float>(r.metrics.f1);
+  es.precision = static_cast<float>(r.metrics.precision);
+  es.recall = static_cast<float>(r.metrics.recall);
+  es.sustain_f1 = static_cast<float>(r.metrics.sustain_f1);
+  es.terms = r.terms;
+  es.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
+  (void)ep_pub_.write(es);
+}
 
 }  // namespace
 
@@ -38,229 +378,9 @@ uint64_t episode_seed(uint64_t run_seed, const std::string& job_id, const std::s
   return splitmix64(splitmix64(splitmix64(run_seed) ^ fnv1a64(job_id)) ^ fnv1a64(actor_id)) ^ splitmix64(episode);
 }
 
-Status run_actor(Bus& bus, const ActorOptions& o, ShutdownSignal& shutdown) {
-  const std::string who = "actor " + o.actor_id;
-  auto stopping = [&] { return shutdown.requested() || (o.stop && o.stop()); };
-  // 1. The job.
-  std::mutex job_mu;
-  std::condition_variable job_cv;
-  std::optional<JobSpec> job;
-  SubscribeOptions<JobSpec> job_opts;
-  job_opts.want = [&](const JobSpec& j) { return j.job_id == o.job_id; };
-  auto job_sub = bus.subscribe<JobSpec>(
-      topics::kJobs,
-      [&](const JobSpec& j) {
-        std::lock_guard lock(job_mu);
-        job = j;
-        job_cv.notify_all();
-      },
-      job_opts);
-  if (!job_sub.ok()) return job_sub.status();
-  {
-    std::unique_lock lock(job_mu);
-    const auto deadline =
-        Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.job_wait_s));
-    while (!job && !stopping()) {
-      if (job_cv.wait_until(lock, std::min(deadline, Clock::now() + std::chrono::milliseconds(200))) ==
-              std::cv_status::timeout &&
-          Clock::now() >= deadline) {
-        return not_found("job '" + o.job_id + "' was not announced on " + std::string(topics::kJobs) + " within " +
-                         std::to_string(o.job_wait_s) +
-                         " s: is its learner (or the scheduler) running on this domain?");
-      }
-    }
-    if (!job) return Status::success();
-  }
-  const JobSpec spec = *job;
-  auto kv = parse_key_values(spec.config, "the config of job '" + spec.job_id + "'");
-  if (!kv.ok()) return kv.status();
-  auto settings = env::EnvSettings::from_key_values(*kv);
-  if (!settings.ok()) return settings.status().with_context("job '" + spec.job_id + "'");
-  int64_t warmup = 5000;
-  if (auto it = kv->find("droq.warmup_steps"); it != kv->end()) warmup = std::atoll(it->second.c_str());
-  auto traj = music::clip_trajectory(spec.song_spec, spec.clip_spec);
-  if (!traj.ok()) return traj.status().with_context("job '" + spec.job_id + "'");
-  auto trajectory = std::make_shared<const music::NoteTrajectory>(std::move(traj).value());
-  auto scene = env::build_scene(settings->scene);
-  if (!scene.ok()) return scene.status();
-  env::PianoEnv penv(*scene, settings->task);
-  const int obs_dim = penv.observation_dim(), act_dim = penv.action_dim();
-
-  // 2. The policy.
-  PolicySlot slot;
-  LogRateLimiter bad_weights_log;
-  SubscribeOptions<PolicyWeights> w_opts;
-  w_opts.want = [&](const PolicyWeights& w) { return w.job_id == o.job_id; };
-  auto w_sub = bus.subscribe<PolicyWeights>(
-      topics::kWeights,
-      [&](const PolicyWeights& w) {
-        auto p = policy::MlpPolicy::from_tensors(w.tensors, w.architecture);
-        if (!p.ok() || p->observation_dim() != obs_dim || p->action_dim() != act_dim) {
-          bad_weights_log.log(LogLevel::kWarn, who,
-                              "ignoring weights v" + std::to_string(w.version) + ": " +
-                                  (p.ok() ? "dimensions do not match the task" : p.status().message()));
-          return;
-        }
-        // Follow the topic: versions rise within one learner run, but a learner resumed from a
-        // checkpoint continues from the checkpoint's version, which may be lower than what the
-        // crashed one last published.
-        std::lock_guard lock(slot.mu);
-        slot.policy = std::make_shared<policy::MlpPolicy>(std::move(p).value());
-        slot.version = w.version;
-        slot.env_steps = w.env_steps;
-        slot.fresh = true;
-        slot.cv.notify_all();
-      },
-      w_opts);
-  if (!w_sub.ok()) return w_sub.status();
-
-  if (o.batch_steps < 1 || o.batch_steps > kMaxTransitionBatch)
-    return invalid_argument("batch_steps must be 1.." + std::to_string(kMaxTransitionBatch) + ", got " +
-                            std::to_string(o.batch_steps));
-  auto tr_pub = bus.publisher<TransitionBatch>(topics::kTransitions);
-  if (!tr_pub.ok()) return tr_pub.status();
-  auto ep_pub = bus.publisher<EpisodeStats>(topics::kEpisodes);
-  if (!ep_pub.ok()) return ep_pub.status();
-  auto tel_pub = bus.publisher<ActorTelemetry>(topics::kActorTelemetry);
-  if (!tel_pub.ok()) return tel_pub.status();
-
-  log_line(LogLevel::kInfo, who,
-           "job " + spec.job_id + ": song " + spec.song_spec.title + " clip " + std::to_string(spec.clip_spec.index) +
-               " (" + std::to_string(trajectory->num_steps()) + " steps)");
-
-  std::shared_ptr<policy::MlpPolicy> current;
-  uint64_t version = 0, policy_env_steps = 0, env_steps = 0, episodes = 0, tel_steps = 0;
-  double inference_s = 0;
-  uint64_t inferences = 0;
-  auto tel_time = Clock::now();
-  const std::string host = host_name();
-  std::vector<float> action(static_cast<size_t>(act_dim)), state(static_cast<size_t>(kStateDim));
-  TransitionBatch batch;
-  batch.job_id = spec.job_id;
-  batch.actor_id = o.actor_id;
-  batch.transitions.reserve(static_cast<size_t>(o.batch_steps));
-  size_t pending = 0;  // transitions of `batch` in use; the vector keeps its elements' capacity
-  auto send_batch = [&] {
-    if (pending == 0) return;
-    batch.transitions.resize(pending);
-    const Status st = tr_pub->write(batch);
-    if (!st.ok()) log_line(LogLevel::kWarn, who, std::to_string(pending) + " transitions not sent: " + st.message());
-    pending = 0;
-  };
-
-  auto take_fresh = [&] {
-    std::lock_guard lock(slot.mu);
-    if (!slot.fresh) return;
-    current = slot.policy;
-    version = slot.version;
-    policy_env_steps = slot.env_steps;
-    slot.fresh = false;
-  };
-
-  while (!stopping() && (o.max_episodes == 0 || static_cast<int64_t>(episodes) < o.max_episodes)) {
-    // Wait for a policy and a learner reading this job's transitions.
-    bool waiting_logged = false;
-    while (!stopping()) {
-      take_fresh();
-      if (current && tr_pub->matched_readers() > 0) break;
-      if (!waiting_logged) {
-        log_line(LogLevel::kInfo, who, "waiting for the learner of job " + spec.job_id);
-        waiting_logged = true;
-      }
-      std::unique_lock lock(slot.mu);
-      slot.cv.wait_for(lock, std::chrono::milliseconds(200));
-    }
-    if (stopping()) break;
-
-    const uint64_t episode = episodes++;
-    const bool eval = o.eval_only || (o.eval_every > 0 && (episode + 1) % static_cast<uint64_t>(o.eval_every) == 0);
-    std::mt19937_64 rng(episode_seed(spec.seed, spec.job_id, o.actor_id, episode));
-    std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-    const auto t0 = Clock::now();
-    const uint64_t start_version = version;
-    penv.reset(trajectory);
-    float ret = 0;
-    while (!penv.done() && !stopping()) {
-      take_fresh();
-      const auto obs = penv.observation();
-      std::copy(obs.begin() + kGoalDim, obs.end(), state.begin());
-      const bool warm = !eval && static_cast<int64_t>(policy_env_steps) < warmup;
-      if (warm) {
-        for (auto& a : action) a = uniform(rng);
-      } else {
-        const auto i0 = Clock::now();
-        if (eval)
-          current->mean_action(obs, action);
-        else
-          current->sample_action(obs, rng, action);
-        inference_s += std::chrono::duration<double>(Clock::now() - i0).count();
-        ++inferences;
-      }
-      const int t = penv.t();
-      const env::StepResult r = penv.step(action);
-      ret += r.reward;
-      ++env_steps;
-      ++tel_steps;
-      if (!eval) {
-        if (batch.transitions.size() <= pending) {  // a new element: the job's constant fields once
-          Transition& fresh = batch.transitions.emplace_back();
-          fresh.job_id = spec.job_id;
-          fresh.actor_id = o.actor_id;
-          fresh.clip_index = spec.clip_spec.index;
-        }
-        Transition& tr = batch.transitions[pending++];
-        tr.episode = episode;
-        tr.step = static_cast<uint32_t>(t);
-        tr.policy_version = version;
-        tr.state = state;
-        tr.action = action;
-        tr.reward = r.reward;
-        const auto next = penv.observation();
-        tr.next_state.assign(next.begin() + kGoalDim, next.end());
-        tr.terminal = r.terminal;
-        tr.truncated = r.truncated;
-        if (static_cast<int>(pending) == o.batch_steps || penv.done()) send_batch();
-      }
-      if (Clock::now() - tel_time >= std::chrono::seconds(1)) {
-        const double dt = std::chrono::duration<double>(Clock::now() - tel_time).count();
-        ActorTelemetry tel;
-        tel.actor_id = o.actor_id;
-        tel.job_id = spec.job_id;
-        tel.host = host;
-        tel.policy_version = version;
-        tel.env_steps = env_steps;
-        tel.steps_per_s = static_cast<float>(static_cast<double>(tel_steps) / dt);
-        tel.inference_ms = inferences ? static_cast<float>(1e3 * inference_s / static_cast<double>(inferences)) : 0.0f;
-        tel.episodes = episodes;
-        tel.unix_s = unix_now();
-        (void)tel_pub->write(tel);
-        tel_time = Clock::now();
-        tel_steps = 0;
-        inference_s = 0;
-        inferences = 0;
-      }
-    }
-    send_batch();             // what a shutdown mid-episode left
-    if (!penv.done()) break;  // shut down mid-episode: no statistics for a partial episode
-    const env::EpisodeMetrics m = penv.metrics();
-    EpisodeStats es;
-    es.job_id = spec.job_id;
-    es.actor_id = o.actor_id;
-    es.episode = episode;
-    es.clip_index = spec.clip_spec.index;
-    es.policy_version = start_version;
-    es.mode = eval ? EpisodeMode::kEval : EpisodeMode::kExplore;
-    es.steps = static_cast<uint32_t>(m.steps);
-    es.episode_return = ret;
-    es.f1 = static_cast<float>(m.f1);
-    es.precision = static_cast<float>(m.precision);
-    es.recall = static_cast<float>(m.recall);
-    es.sustain_f1 = static_cast<float>(m.sustain_f1);
-    es.terms = penv.episode_terms();
-    es.wall_s = std::chrono::duration<double>(Clock::now() - t0).count();
-    (void)ep_pub->write(es);
-  }
-  return Status::success();
+Status run_actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown) {
+  Actor actor(bus, options, shutdown);
+  return actor.run();
 }
 
 Status run_leased_actor(Bus& bus, const LeasedActorOptions& o, ShutdownSignal& shutdown) {

@@ -12,6 +12,9 @@
 // the policy; evaluation episodes use the policy's mean and publish no transitions. While no learner
 // reads the job's transitions (none matched) the actor waits between episodes.
 //
+// Episodes run through actors/rollout (the one episode loop, also `pianola eval`'s); weights load
+// through the policy registry (common/policy/registry.h), so any registered architecture plays.
+//
 // Kill it at any moment: only the transitions in flight (at most one batch) are lost.
 #pragma once
 
