@@ -13,6 +13,7 @@
 #include "actors/env/config.h"
 #include "actors/rollout/rollout.h"
 #include "common/checkpoint/archive.h"
+#include "common/config.h"
 #include "common/dds/topics.h"
 #include "common/hash.h"
 #include "common/log.h"
@@ -36,11 +37,10 @@ struct PolicySlot {
 };
 
 // The job's warm-up: exploration actions stay uniform until the learner has consumed this many env
-// steps (the learner's droq.warmup_steps; 5000 when the job's config does not say).
-int64_t warmup_steps(const std::map<std::string, std::string>& kv) {
-  int64_t warmup = 5000;
-  if (auto it = kv.find("droq.warmup_steps"); it != kv.end()) warmup = std::atoll(it->second.c_str());
-  return warmup;
+// steps (the learner's droq.warmup_steps; 5000 when the job's config does not say). The bounds are
+// the droq table's (learner/droq_config.cpp), which actors, a floor below, cannot include.
+Result<int64_t> warmup_steps(const std::map<std::string, std::string>& kv) {
+  return config::config_int(kv, "droq.warmup_steps", 5000, 0, 1000000000);
 }
 
 // One run of run_actor: join the job, build its task, follow its weights, play episodes through the
@@ -165,7 +165,9 @@ Status Actor::build_task() {
   if (!kv.ok()) return kv.status();
   auto settings = env::EnvSettings::from_key_values(*kv);
   if (!settings.ok()) return settings.status().with_context("job '" + spec_.job_id + "'");
-  warmup_ = warmup_steps(*kv);
+  auto warmup = warmup_steps(*kv);
+  if (!warmup.ok()) return warmup.status().with_context("job '" + spec_.job_id + "'");
+  warmup_ = *warmup;
   auto traj = music::clip_trajectory(spec_.song_spec, spec_.clip_spec);
   if (!traj.ok()) return traj.status().with_context("job '" + spec_.job_id + "'");
   trajectory_ = std::make_shared<const music::NoteTrajectory>(std::move(traj).value());
@@ -174,6 +176,12 @@ Status Actor::build_task() {
   env_ = std::make_unique<env::PianoEnv>(*scene, settings->task);
   obs_dim_ = env_->observation_dim();
   act_dim_ = env_->action_dim();
+  const env::EnvDims dims = env_->dims();
+  if (static_cast<uint32_t>(dims.state) != spec_.state_dim || static_cast<uint32_t>(dims.action) != spec_.action_dim)
+    return invalid_argument("job '" + spec_.job_id + "' declares state " + std::to_string(spec_.state_dim) +
+                            " and action " + std::to_string(spec_.action_dim) + ", but its hand (" +
+                            settings->scene.hand + ") gives this actor state " + std::to_string(dims.state) +
+                            " and action " + std::to_string(dims.action) + ": upgrade the older of actor and learner");
   return Status::success();
 }
 
