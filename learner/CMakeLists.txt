@@ -1,11 +1,11 @@
 # learner/: floor 2. pianola_learner: the learning algorithms (algorithm.h, one entry each in
-# registry.cpp; DroQ in libtorch), the replay buffer, the samples-per-insert limiter, the learner
-# service. Only droq.cpp and the benchmark include libtorch headers, and only the light ones
-# (torch/types.h, torch/autograd.h, torch/utils.h, torch/cuda.h; not torch/torch.h, whose
-# nn/optim/data/serialize parts are unused): about 20 s per TU. Torch's include directories come
-# from imported targets, so they are -isystem.
+# registry.cpp; DroQ in libtorch), the replay buffer, the samples-per-insert limiter, and the learner
+# service around any algorithm (service.cpp, checkpoints.cpp, telemetry.cpp). Only droq.cpp and the
+# benchmark include libtorch headers, and only the light ones (torch/types.h, torch/autograd.h,
+# torch/utils.h, torch/cuda.h; not torch/torch.h, whose nn/optim/data/serialize parts are unused):
+# about 20 s per TU. Torch's include directories come from imported targets, so they are -isystem.
 add_library(pianola_learner STATIC droq_config.cpp rate_limiter.cpp replay.cpp droq.cpp algorithm.cpp droq_algorithm.cpp
-                                   registry.cpp service.cpp leased.cpp)
+                                   registry.cpp checkpoints.cpp telemetry.cpp service.cpp leased.cpp)
 target_compile_options(pianola_learner PRIVATE ${TORCH_CXX_FLAGS})
 target_link_libraries(pianola_learner PUBLIC pianola_common pianola_dds pianola_music pianola_scheduling
                       PRIVATE ${TORCH_LIBRARIES} pianola_policy pianola_checkpoint pianola_warnings)

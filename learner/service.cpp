@@ -1,363 +1,430 @@
+// The learner service: one LearnerService per run_learner call, the same for every algorithm.
+// Set-up runs in dependency order (algorithm, clip, resume, data feed, DDS endpoints); then one
+// training thread (the caller's) loops over stop check, one update, and the periodic work
+// (telemetry, log, checkpoint). DDS callbacks (transitions, episodes) run on the bus's threads and
+// touch only the thread-safe parts: the replay buffer, the limiter, the atomics, LagMeter and
+// EvalTracker.
 #include "learner/service.h"
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <cstdio>
-#include <filesystem>
-#include <mutex>
+#include <memory>
 #include <random>
-#include <thread>
 
-#include "common/music/trajectory.h"
-#include "common/policy/policy.h"
 #include "common/checkpoint/archive.h"
 #include "common/checkpoint/transport.h"
-#include "common/log.h"
-#include "common/process.h"
 #include "common/dds/topics.h"
-#include "learner/droq.h"
+#include "common/log.h"
+#include "common/music/trajectory.h"
+#include "common/process.h"
+#include "learner/algorithm.h"
+#include "learner/checkpoints.h"
 #include "learner/rate_limiter.h"
+#include "learner/registry.h"
 #include "learner/replay.h"
+#include "learner/telemetry.h"
 
 namespace pianola::learner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-namespace fs = std::filesystem;
 
-// v<version>.pnl -> version, or 0.
-uint64_t file_version(const fs::path& p) { return checkpoint_file_version(p.filename().string()).value_or(0); }
+class LearnerService {
+ public:
+  LearnerService(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown)
+      : bus_(bus),
+        o_(options),
+        shutdown_(shutdown),
+        who_("learner " + options.job_id),
+        rng_(options.seed ^ 0x5eedull) {}
+  LearnerService(const LearnerService&) = delete;  // DDS callbacks hold `this`
+  LearnerService& operator=(const LearnerService&) = delete;
 
-std::vector<fs::path> checkpoint_files(const std::string& dir, const std::string& job) {
-  std::vector<fs::path> files;
-  std::error_code ec;
-  const fs::path d = fs::path(dir) / job;
-  if (!fs::is_directory(d, ec)) return files;
-  for (const auto& e : fs::directory_iterator(d, ec))
-    if (e.is_regular_file() && file_version(e.path()) > 0) files.push_back(e.path());
-  std::sort(files.begin(), files.end(),
-            [](const fs::path& a, const fs::path& b) { return file_version(a) > file_version(b); });
-  return files;
-}
+  Result<LearnerReport> run();
 
-Result<uint64_t> metadata_u64(const Archive& a, const std::string& key, const std::string& what) {
-  auto v = a.get(key, what);
-  if (!v.ok()) return v.status();
-  char* end = nullptr;
-  const uint64_t x = std::strtoull(v->c_str(), &end, 10);
-  if (v->empty() || *end != '\0') return corrupt(what + ": metadata " + key + " = '" + *v + "' is not a count");
-  return x;
-}
+ private:
+  // Set-up, in this order.
+  Status build_algorithm();
+  Status load_clip();
+  Status resume();
+  Status make_feed();
+  Status open_endpoints();
+  Status announce_job();
+  Status subscribe();
+  void start();
+  // DDS callbacks.
+  void on_transitions(const TransitionBatch& batch);
+  Invalid refusal(const Transition& t) const;
+  // The training loop.
+  bool stop_requested() const { return shutdown_.requested() || (o_.stop && o_.stop()); }
+  bool done(uint64_t env_steps);
+  void train_step();
+  void tick(uint64_t env_steps);
+  void publish_telemetry(uint64_t env_steps, Clock::time_point now);
+  void report_progress(uint64_t env_steps) const;
+  void publish_weights();
+  Status write_checkpoint();
+  Archive checkpoint_archive(uint64_t env_steps) const;
+  Result<LearnerReport> finish();
+  // Counters.
+  uint64_t env_steps() const { return env_steps_base_ + static_cast<uint64_t>(replay_->total_added()); }
+  uint64_t dropped() const { return dropped_.load() + transitions_sub_.dropped(); }
 
-// Running means over a telemetry window.
-struct Window {
-  double critic = 0, actor = 0, q = 0, temperature = 0, lag = 0;
-  uint64_t updates = 0, lag_n = 0;
+  Bus& bus_;
+  const LearnerOptions& o_;
+  ShutdownSignal& shutdown_;
+  const std::string who_;
+
+  std::unique_ptr<Algorithm> algorithm_;
+  DataNeeds needs_;
+  Clip clip_;
+  std::shared_ptr<const music::NoteTrajectory> trajectory_;
+  LearnerReport report_;
+  uint64_t env_steps_base_ = 0, version_ = 0;  // version_: the newest weights published
+
+  // The data feed: filled by DDS callbacks, sampled by the training thread.
+  std::unique_ptr<ReplayBuffer> replay_;
+  std::unique_ptr<SamplesPerInsertLimiter> limiter_;
+  std::atomic<uint64_t> current_version_{0};  // version_, for the callbacks
+  std::atomic<uint64_t> dropped_{0};          // refused here (the subscription counts its own)
+  LagMeter lag_;
+  EvalTracker eval_;
+  LogRateLimiter drop_log_;
+
+  Publisher<JobSpec> job_pub_;
+  Publisher<PolicyWeights> weights_pub_;
+  Publisher<LearnerTelemetry> telemetry_pub_;
+  std::unique_ptr<CheckpointPublisher> checkpoint_pub_;
+
+  // The training thread's.
+  std::mt19937_64 rng_;
+  Batch batch_;
+  TelemetryWindow window_;
+  std::string last_off_wire_;  // the previous window's stats that have no telemetry field
+  Clock::time_point telemetry_time_, checkpoint_time_, log_time_, train_start_;
+  double blocked_at_train_start_ = 0, blocked0_ = 0;
+  uint64_t since_publish_ = 0;
+  bool training_started_ = false;
+
+  // Last, so destroyed first: their callbacks use everything above.
+  Subscription transitions_sub_, episodes_sub_;
 };
+
+Result<LearnerReport> LearnerService::run() {
+  PIANOLA_RETURN_IF_ERROR(build_algorithm());
+  PIANOLA_RETURN_IF_ERROR(load_clip());
+  PIANOLA_RETURN_IF_ERROR(resume());
+  PIANOLA_RETURN_IF_ERROR(make_feed());
+  PIANOLA_RETURN_IF_ERROR(open_endpoints());
+  start();
+  while (!stop_requested()) {
+    const uint64_t steps = env_steps();
+    if (done(steps)) break;
+    train_step();
+    tick(steps);
+  }
+  return finish();
+}
+
+// ---- set-up ----------------------------------------------------------------------------------
+
+Status LearnerService::build_algorithm() {
+  auto algorithm = make_algorithm(o_.config, JobDims{kGoalDim + kStateDim, kActionDim}, o_.seed);
+  if (!algorithm.ok()) return algorithm.status();
+  algorithm_ = std::move(algorithm).value();
+  needs_ = algorithm_->data_needs();
+  return Status::success();
+}
+
+Status LearnerService::load_clip() {
+  auto full = music::make_trajectory(o_.song);
+  if (!full.ok()) return full.status();
+  const auto clips = music::split_clips(*full, o_.song.song_id);
+  if (o_.clip_index >= clips.size()) {
+    return invalid_argument("song '" + o_.song.title + "' has " + std::to_string(clips.size()) + " clips; clip " +
+                            std::to_string(o_.clip_index) + " does not exist");
+  }
+  clip_ = clips[o_.clip_index];
+  trajectory_ = std::make_shared<const music::NoteTrajectory>(
+      full->slice(static_cast<int>(clip_.start_step), static_cast<int>(clip_.num_steps)));
+  return Status::success();
+}
+
+// From the newest valid checkpoint of the job, if any: the algorithm's state and the counters.
+Status LearnerService::resume() {
+  auto point = read_resume_point(o_.checkpoint_dir, o_.job_id);
+  if (!point.ok()) return point.status();
+  if (!point->has_value()) return Status::success();
+  const ResumePoint& p = **point;
+  PIANOLA_RETURN_IF_ERROR(algorithm_->load_state(p.archive).with_context("resuming from " + p.path));
+  env_steps_base_ = p.env_steps;
+  version_ = p.version;
+  current_version_ = version_;
+  report_.resumed = true;
+  report_.checkpoint_version = version_;
+  log_line(LogLevel::kInfo, who_,
+           "resumed from " + p.path + " (env steps " + std::to_string(env_steps_base_) + ", updates " +
+               std::to_string(algorithm_->updates()) + ")");
+  return Status::success();
+}
+
+// The replay buffer and its limiter, sized from the algorithm's data needs. A resumed job trains
+// again after a few batches' worth of new transitions, not after a whole warm-up.
+Status LearnerService::make_feed() {
+  if (needs_.source != DataNeeds::Source::kReplayTransitions)
+    return invalid_argument("learning algorithm '" + algorithm_->name() + "' needs a data source this service lacks");
+  replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, kStateDim, kActionDim);
+  const int64_t batch = needs_.batch_size;
+  const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
+  limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
+                                                       4.0 * static_cast<double>(batch));
+  return Status::success();
+}
+
+Status LearnerService::open_endpoints() {
+  PIANOLA_RETURN_IF_ERROR(announce_job());
+  auto weights = bus_.publisher<PolicyWeights>(topics::kWeights);
+  if (!weights.ok()) return weights.status();
+  weights_pub_ = std::move(weights).value();
+  auto telemetry = bus_.publisher<LearnerTelemetry>(topics::kLearnerTelemetry);
+  if (!telemetry.ok()) return telemetry.status();
+  telemetry_pub_ = std::move(telemetry).value();
+  auto checkpoints = CheckpointPublisher::create(bus_, o_.learner_id);
+  if (!checkpoints.ok()) return checkpoints.status();
+  checkpoint_pub_ = std::move(checkpoints).value();
+  return subscribe();
+}
+
+Status LearnerService::announce_job() {
+  JobSpec spec;
+  spec.job_id = o_.job_id;
+  spec.kind = JobKind::kSpecialist;
+  spec.song_spec = o_.song;
+  spec.clip_spec = clip_;
+  spec.seed = o_.seed;
+  spec.config = format_key_values(o_.config);
+  spec.max_policy_lag = o_.max_policy_lag;
+  spec.owner = o_.learner_id;
+  auto pub = bus_.publisher<JobSpec>(topics::kJobs);
+  if (!pub.ok()) return pub.status();
+  job_pub_ = std::move(pub).value();
+  return job_pub_.write(spec);
+}
+
+Status LearnerService::subscribe() {
+  SubscribeOptions<TransitionBatch> t_opts;
+  t_opts.want = [this](const TransitionBatch& b) { return b.job_id == o_.job_id; };
+  auto t_sub = bus_.subscribe<TransitionBatch>(
+      topics::kTransitions, [this](const TransitionBatch& b) { on_transitions(b); }, t_opts);
+  if (!t_sub.ok()) return t_sub.status();
+  transitions_sub_ = std::move(t_sub).value();
+  SubscribeOptions<EpisodeStats> e_opts;
+  e_opts.want = [this](const EpisodeStats& e) { return e.job_id == o_.job_id; };
+  auto e_sub = bus_.subscribe<EpisodeStats>(
+      topics::kEpisodes, [this](const EpisodeStats& e) { eval_.record(e); }, e_opts);
+  if (!e_sub.ok()) return e_sub.status();
+  episodes_sub_ = std::move(e_sub).value();
+  return Status::success();
+}
+
+// The first weights go out before any update, so that actors can start the warm-up.
+void LearnerService::start() {
+  publish_weights();
+  std::string config;
+  for (const auto& [k, v] : algorithm_->effective_config()) config += (config.empty() ? "" : ", ") + k + " = " + v;
+  log_line(LogLevel::kInfo, who_, "algorithm " + algorithm_->name() + ": " + config);
+  log_line(LogLevel::kInfo, who_,
+           "training song " + o_.song.title + " clip " + std::to_string(clip_.index) + " (" +
+               std::to_string(trajectory_->num_steps()) + " steps), budget " + std::to_string(o_.step_budget) +
+               " env steps, device " + algorithm_->device());
+  const auto now = Clock::now();
+  telemetry_time_ = checkpoint_time_ = log_time_ = now;
+  train_start_ = now;  // idle time counts from the end of the warm-up; reset then
+  blocked0_ = limiter_->blocked_seconds();
+}
+
+// ---- DDS callbacks ---------------------------------------------------------------------------
+
+// Transitions: only this job's clip, not too stale. Counted when refused, never trained on. The
+// bus has validated every transition of a batch (a malformed one drops the batch, counted there).
+void LearnerService::on_transitions(const TransitionBatch& batch) {
+  for (const Transition& t : batch.transitions) {
+    Status st = Status::success();
+    if (auto why = refusal(t)) st = invalid_argument(*why);
+    if (st.ok()) st = replay_->add(t);
+    if (!st.ok()) {
+      ++dropped_;
+      drop_log_.log(LogLevel::kWarn, who_, "refused a transition from " + t.actor_id + ": " + st.message());
+      continue;
+    }
+    const uint64_t current = current_version_.load();
+    lag_.add(current - std::min(current, t.policy_version));
+    limiter_->record_insert();
+  }
+}
+
+Invalid LearnerService::refusal(const Transition& t) const {
+  if (t.clip_index != clip_.index)
+    return "transition of clip " + std::to_string(t.clip_index) + ", not " + std::to_string(clip_.index);
+  if (t.policy_version + o_.max_policy_lag < current_version_.load()) {
+    return "stale policy v" + std::to_string(t.policy_version) + " (current v" +
+           std::to_string(current_version_.load()) + ")";
+  }
+  return std::nullopt;
+}
+
+// ---- the training loop -----------------------------------------------------------------------
+
+// The stop conditions besides shutdown: the step budget, or an evaluation episode at the target F1.
+bool LearnerService::done(uint64_t env_steps) {
+  bool done = env_steps >= o_.step_budget;
+  if (eval_.reached(o_.target_f1)) done = report_.reached_target = true;
+  return done;
+}
+
+// One update when the limiter allows one within 100 ms (so that stop conditions are checked).
+void LearnerService::train_step() {
+  if (!limiter_->wait_to_sample(needs_.batch_size, std::chrono::milliseconds(100))) return;
+  if (!training_started_) {
+    training_started_ = true;
+    train_start_ = Clock::now();
+    blocked_at_train_start_ = limiter_->blocked_seconds();
+    log_line(LogLevel::kInfo, who_, "warm-up done (" + std::to_string(replay_->size()) + " transitions), training");
+  }
+  replay_->sample(needs_.batch_size, rng_, batch_);
+  window_.add(algorithm_->update(batch_));
+  if (++since_publish_ >= static_cast<uint64_t>(o_.publish_every_updates)) {
+    publish_weights();
+    since_publish_ = 0;
+  }
+}
+
+// The periodic work: telemetry every second, a log line every 10 s, a checkpoint every
+// checkpoint_every_s once training has started (a failed one is logged; training goes on).
+void LearnerService::tick(uint64_t env_steps) {
+  const auto now = Clock::now();
+  if (now - telemetry_time_ >= std::chrono::seconds(1)) publish_telemetry(env_steps, now);
+  if (now - log_time_ >= std::chrono::seconds(10)) {
+    log_line(LogLevel::kInfo, who_,
+             "env steps " + std::to_string(env_steps) + ", updates " + std::to_string(algorithm_->updates()) +
+                 ", weights v" + std::to_string(version_) + last_off_wire_);
+    log_time_ = now;
+  }
+  if (training_started_ && now - checkpoint_time_ >= std::chrono::duration<double>(o_.checkpoint_every_s)) {
+    const Status st = write_checkpoint();
+    if (!st.ok()) log_line(LogLevel::kWarn, who_, "checkpoint failed (training continues): " + st.message());
+    checkpoint_time_ = now;
+  }
+}
+
+void LearnerService::publish_telemetry(uint64_t env_steps, Clock::time_point now) {
+  const double dt = std::chrono::duration<double>(now - telemetry_time_).count();
+  const double blocked = limiter_->blocked_seconds();
+  LearnerTelemetry t;
+  t.job_id = o_.job_id;
+  t.learner_id = o_.learner_id;
+  t.learner_steps = algorithm_->updates();
+  t.env_steps = env_steps;
+  t.replay_size = static_cast<uint64_t>(replay_->size());
+  t.updates_per_s = static_cast<float>(static_cast<double>(window_.updates()) / dt);
+  window_.fill(t);
+  t.eval_f1 = static_cast<float>(eval_.snapshot().last_eval_f1);
+  t.policy_lag = lag_.take_mean();
+  t.idle_fraction = training_started_ ? static_cast<float>(std::min(1.0, (blocked - blocked0_) / dt)) : 1.0f;
+  t.dropped_samples = dropped();
+  t.unix_s = unix_now();
+  (void)telemetry_pub_.write(t);
+  report_progress(env_steps);
+  blocked0_ = blocked;
+  last_off_wire_ = window_.off_wire_summary();
+  window_.reset();
+  telemetry_time_ = now;
+}
+
+void LearnerService::report_progress(uint64_t env_steps) const {
+  if (!o_.on_progress) return;
+  LearnerProgress p;
+  p.env_steps = env_steps;
+  p.best_eval_f1 = static_cast<float>(std::max(0.0, eval_.snapshot().best_eval_f1));
+  p.checkpoint_version = report_.checkpoint_version;
+  o_.on_progress(p);
+}
+
+void LearnerService::publish_weights() {
+  PolicyTensors policy = algorithm_->policy();
+  PolicyWeights w;
+  w.job_id = o_.job_id;
+  w.version = ++version_;
+  w.learner_steps = algorithm_->updates();
+  w.env_steps = env_steps();
+  w.architecture = std::move(policy.architecture);
+  w.tensors = std::move(policy.tensors);
+  current_version_ = version_;
+  const Status st = weights_pub_.write(w);
+  if (!st.ok()) log_line(LogLevel::kWarn, who_, "weights not published: " + st.message());
+}
+
+// To <dir>/<job>/v<version>.pnl and over DDS.
+Status LearnerService::write_checkpoint() {
+  const uint64_t steps = env_steps();
+  const auto bytes = encode_archive(checkpoint_archive(steps));
+  auto path = store_checkpoint(o_.checkpoint_dir, o_.job_id, version_, bytes, o_.keep_checkpoints);
+  if (!path.ok()) return path.status();
+  PIANOLA_RETURN_IF_ERROR(checkpoint_pub_->publish(o_.job_id, version_, algorithm_->updates(), steps, bytes));
+  report_.checkpoint_path = *path;
+  report_.checkpoint_version = version_;
+  return Status::success();
+}
+
+// The algorithm's state, its policy as "policy/<name>" tensors, the job's config and the service's
+// counters. These keys are what resume() and `pianola eval` read: keep them.
+Archive LearnerService::checkpoint_archive(uint64_t env_steps) const {
+  Archive a = algorithm_->save_state();
+  PolicyTensors policy = algorithm_->policy();
+  for (auto& t : policy.tensors) {
+    t.name = "policy/" + t.name;
+    a.tensors.push_back(std::move(t));
+  }
+  for (const auto& [k, v] : o_.config) a.metadata[k] = v;
+  a.metadata["job_id"] = o_.job_id;
+  a.metadata["version"] = std::to_string(version_);
+  a.metadata["learner_steps"] = std::to_string(algorithm_->updates());
+  a.metadata["env_steps"] = std::to_string(env_steps);
+  a.metadata["song_id"] = o_.song.song_id;
+  a.metadata["song_title"] = o_.song.title;
+  a.metadata["clip_index"] = std::to_string(clip_.index);
+  a.metadata["seed"] = std::to_string(o_.seed);
+  a.metadata["policy.architecture"] = policy.architecture;
+  a.metadata["created_unix_s"] = std::to_string(unix_now());
+  return a;
+}
+
+// Stopped (budget, target, shutdown or options.stop): the last weights and a checkpoint.
+Result<LearnerReport> LearnerService::finish() {
+  limiter_->close();
+  if (since_publish_ > 0) publish_weights();
+  PIANOLA_RETURN_IF_ERROR(write_checkpoint());
+  report_.env_steps = env_steps();
+  report_.updates = algorithm_->updates();
+  report_.version = version_;
+  report_.dropped = dropped();
+  const EvalTracker::Snapshot eval = eval_.snapshot();
+  report_.last_eval_f1 = eval.last_eval_f1;
+  report_.best_eval_f1 = eval.best_eval_f1;
+  report_.last_return = eval.last_return;
+  const double wall = std::chrono::duration<double>(Clock::now() - train_start_).count();
+  report_.idle_fraction = training_started_ && wall > 0
+                              ? std::min(1.0, (limiter_->blocked_seconds() - blocked_at_train_start_) / wall)
+                              : 1.0;
+  return report_;
+}
 
 }  // namespace
 
-Result<std::string> latest_checkpoint(const std::string& dir, const std::string& job_id) {
-  for (const auto& f : checkpoint_files(dir, job_id)) {
-    auto bytes = read_file(f.string());
-    if (!bytes.ok()) {
-      log_line(LogLevel::kWarn, "learner", "skipping checkpoint " + f.string() + ": " + bytes.status().message());
-      continue;
-    }
-    auto a = decode_archive(*bytes, f.string());
-    if (!a.ok()) {
-      log_line(LogLevel::kWarn, "learner", "skipping checkpoint " + a.status().message());
-      continue;
-    }
-    return f.string();
-  }
-  return not_found("no valid checkpoint of job '" + job_id + "' in " + dir);
-}
-
-Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& o, ShutdownSignal& shutdown) {
-  const std::string who = "learner " + o.job_id;
-  auto droq = DroqConfig::from_key_values(o.config);
-  if (!droq.ok()) return droq.status();
-  PIANOLA_RETURN_IF_ERROR(droq->validate());
-
-  // The clip.
-  auto full = music::make_trajectory(o.song);
-  if (!full.ok()) return full.status();
-  const auto clips = music::split_clips(*full, o.song.song_id);
-  if (o.clip_index >= clips.size()) {
-    return invalid_argument("song '" + o.song.title + "' has " + std::to_string(clips.size()) + " clips; clip " +
-                            std::to_string(o.clip_index) + " does not exist");
-  }
-  const Clip clip = clips[o.clip_index];
-  auto trajectory = std::make_shared<const music::NoteTrajectory>(
-      full->slice(static_cast<int>(clip.start_step), static_cast<int>(clip.num_steps)));
-  const int obs_dim = kGoalDim + kStateDim;
-
-  DroqAgent agent(*droq, obs_dim, kActionDim, o.seed);
-  LearnerReport report;
-  uint64_t env_steps_base = 0, version = 0;
-  // Resume.
-  if (auto path = latest_checkpoint(o.checkpoint_dir, o.job_id); path.ok()) {
-    auto bytes = read_file(*path);
-    if (!bytes.ok()) return bytes.status();
-    auto archive = decode_archive(*bytes, *path);
-    if (!archive.ok()) return archive.status();
-    PIANOLA_RETURN_IF_ERROR(agent.load_state(*archive).with_context("resuming from " + *path));
-    auto steps = metadata_u64(*archive, "env_steps", *path);
-    auto ver = metadata_u64(*archive, "version", *path);
-    if (!steps.ok()) return steps.status();
-    if (!ver.ok()) return ver.status();
-    env_steps_base = *steps;
-    version = *ver;
-    report.resumed = true;
-    report.checkpoint_version = version;
-    log_line(LogLevel::kInfo, who,
-             "resumed from " + *path + " (env steps " + std::to_string(env_steps_base) + ", updates " +
-                 std::to_string(agent.updates()) + ")");
-  }
-
-  ReplayBuffer replay(droq->replay_capacity, trajectory, kStateDim, kActionDim);
-  const int64_t min_size =
-      report.resumed ? 4LL * droq->batch_size : std::max<int64_t>(droq->warmup_steps, droq->batch_size);
-  SamplesPerInsertLimiter limiter(droq->updates_per_step * droq->batch_size, min_size, 4.0 * droq->batch_size);
-
-  // Announce the job.
-  JobSpec spec;
-  spec.job_id = o.job_id;
-  spec.kind = JobKind::kSpecialist;
-  spec.song_spec = o.song;
-  spec.clip_spec = clip;
-  spec.seed = o.seed;
-  spec.config = format_key_values(o.config);
-  spec.max_policy_lag = o.max_policy_lag;
-  spec.owner = o.learner_id;
-  auto job_pub = bus.publisher<JobSpec>(topics::kJobs);
-  if (!job_pub.ok()) return job_pub.status();
-  PIANOLA_RETURN_IF_ERROR(job_pub->write(spec));
-
-  auto w_pub = bus.publisher<PolicyWeights>(topics::kWeights);
-  if (!w_pub.ok()) return w_pub.status();
-  auto tel_pub = bus.publisher<LearnerTelemetry>(topics::kLearnerTelemetry);
-  if (!tel_pub.ok()) return tel_pub.status();
-  auto ckpt_pub = CheckpointPublisher::create(bus, o.learner_id);
-  if (!ckpt_pub.ok()) return ckpt_pub.status();
-
-  std::atomic<uint64_t> current_version{version};
-  std::atomic<uint64_t> dropped{0};
-  std::mutex lag_mu;
-  double lag_sum = 0;
-  uint64_t lag_n = 0;
-  LogRateLimiter drop_log;
-
-  auto publish_weights = [&] {
-    PolicyWeights w;
-    w.job_id = o.job_id;
-    w.version = ++version;
-    w.learner_steps = agent.updates();
-    w.env_steps = env_steps_base + static_cast<uint64_t>(replay.total_added());
-    w.architecture = policy::kArchitecture;
-    w.tensors = agent.policy_tensors();
-    current_version = version;
-    const Status st = w_pub->write(w);
-    if (!st.ok()) log_line(LogLevel::kWarn, who, "weights not published: " + st.message());
-  };
-
-  // Transitions: only this job's clip, not too stale. Counted when refused, never trained on. The
-  // bus has validated every transition of a batch (a malformed one drops the batch, counted there).
-  auto refusal = [&](const Transition& t) -> Invalid {
-    if (t.clip_index != clip.index)
-      return "transition of clip " + std::to_string(t.clip_index) + ", not " + std::to_string(clip.index);
-    if (t.policy_version + o.max_policy_lag < current_version.load()) {
-      return "stale policy v" + std::to_string(t.policy_version) + " (current v" +
-             std::to_string(current_version.load()) + ")";
-    }
-    return std::nullopt;
-  };
-  SubscribeOptions<TransitionBatch> t_opts;
-  t_opts.want = [&](const TransitionBatch& b) { return b.job_id == o.job_id; };
-  auto t_sub = bus.subscribe<TransitionBatch>(
-      topics::kTransitions,
-      [&](const TransitionBatch& b) {
-        for (const Transition& t : b.transitions) {
-          Status st = Status::success();
-          if (auto why = refusal(t)) st = invalid_argument(*why);
-          if (st.ok()) st = replay.add(t);
-          if (!st.ok()) {
-            ++dropped;
-            drop_log.log(LogLevel::kWarn, who, "refused a transition from " + t.actor_id + ": " + st.message());
-            continue;
-          }
-          {
-            std::lock_guard lock(lag_mu);
-            lag_sum += static_cast<double>(current_version.load() - std::min(current_version.load(), t.policy_version));
-            ++lag_n;
-          }
-          limiter.record_insert();
-        }
-      },
-      t_opts);
-  if (!t_sub.ok()) return t_sub.status();
-
-  std::mutex ep_mu;
-  SubscribeOptions<EpisodeStats> e_opts;
-  e_opts.want = [&](const EpisodeStats& e) { return e.job_id == o.job_id; };
-  auto e_sub = bus.subscribe<EpisodeStats>(
-      topics::kEpisodes,
-      [&](const EpisodeStats& e) {
-        std::lock_guard lock(ep_mu);
-        if (e.mode == EpisodeMode::kEval) {
-          report.last_eval_f1 = e.f1;
-          report.best_eval_f1 = std::max(report.best_eval_f1, static_cast<double>(e.f1));
-        } else {
-          report.last_return = e.episode_return;
-        }
-      },
-      e_opts);
-  if (!e_sub.ok()) return e_sub.status();
-
-  auto write_checkpoint = [&]() -> Status {
-    Archive a = agent.save_state();
-    for (auto& t : agent.policy_tensors()) {
-      t.name = "policy/" + t.name;
-      a.tensors.push_back(std::move(t));
-    }
-    for (const auto& [k, v] : o.config) a.metadata[k] = v;
-    const uint64_t env_steps = env_steps_base + static_cast<uint64_t>(replay.total_added());
-    a.metadata["job_id"] = o.job_id;
-    a.metadata["version"] = std::to_string(version);
-    a.metadata["learner_steps"] = std::to_string(agent.updates());
-    a.metadata["env_steps"] = std::to_string(env_steps);
-    a.metadata["song_id"] = o.song.song_id;
-    a.metadata["song_title"] = o.song.title;
-    a.metadata["clip_index"] = std::to_string(clip.index);
-    a.metadata["seed"] = std::to_string(o.seed);
-    a.metadata["policy.architecture"] = policy::kArchitecture;
-    a.metadata["created_unix_s"] = std::to_string(unix_now());
-    const auto bytes = encode_archive(a);
-    const std::string path = checkpoint_file_path(o.checkpoint_dir, o.job_id, version);
-    const fs::path dir = fs::path(path).parent_path();
-    std::error_code ec;
-    fs::create_directories(dir, ec);
-    if (ec) return unavailable("cannot create checkpoint directory " + dir.string() + ": " + ec.message());
-    PIANOLA_RETURN_IF_ERROR(write_file_atomic(path, bytes));
-    PIANOLA_RETURN_IF_ERROR((*ckpt_pub)->publish(o.job_id, version, agent.updates(), env_steps, bytes));
-    report.checkpoint_path = path;
-    report.checkpoint_version = version;
-    const auto files = checkpoint_files(o.checkpoint_dir, o.job_id);
-    for (size_t i = static_cast<size_t>(std::max(1, o.keep_checkpoints)); i < files.size(); ++i)
-      fs::remove(files[i], ec);
-    return Status::success();
-  };
-
-  publish_weights();
-  log_line(LogLevel::kInfo, who,
-           "training song " + o.song.title + " clip " + std::to_string(clip.index) + " (" +
-               std::to_string(trajectory->num_steps()) + " steps), budget " + std::to_string(o.step_budget) +
-               " env steps, device " + agent.device());
-
-  std::mt19937_64 rng(o.seed ^ 0x5eedull);
-  Batch batch;
-  Window win;
-  auto tel_time = Clock::now(), ckpt_time = Clock::now(), log_time = Clock::now();
-  auto train_start = Clock::now();  // idle time counts from the end of the warm-up
-  double blocked_at_train_start = 0;
-  double blocked0 = limiter.blocked_seconds();
-  uint64_t since_publish = 0, tel_updates = 0;
-  bool training_started = false;
-  Status failure;
-  while (!shutdown.requested() && !(o.stop && o.stop())) {
-    const uint64_t env_steps = env_steps_base + static_cast<uint64_t>(replay.total_added());
-    bool done = env_steps >= o.step_budget;
-    {
-      std::lock_guard lock(ep_mu);
-      if (o.target_f1 > 0 && report.last_eval_f1 >= o.target_f1) done = report.reached_target = true;
-    }
-    if (done) break;
-    if (limiter.wait_to_sample(droq->batch_size, std::chrono::milliseconds(100))) {
-      if (!training_started) {
-        training_started = true;
-        train_start = Clock::now();
-        blocked_at_train_start = limiter.blocked_seconds();
-        log_line(LogLevel::kInfo, who, "warm-up done (" + std::to_string(replay.size()) + " transitions), training");
-      }
-      replay.sample(droq->batch_size, rng, batch);
-      const UpdateStats s = agent.update(batch);
-      win.critic += s.critic_loss, win.actor += s.actor_loss, win.q += s.q_mean, win.temperature = s.temperature;
-      ++win.updates;
-      ++tel_updates;
-      if (++since_publish >= static_cast<uint64_t>(o.publish_every_updates)) {
-        publish_weights();
-        since_publish = 0;
-      }
-    }
-    const auto now = Clock::now();
-    if (now - tel_time >= std::chrono::seconds(1)) {
-      const double dt = std::chrono::duration<double>(now - tel_time).count();
-      const double blocked = limiter.blocked_seconds();
-      LearnerTelemetry t;
-      t.job_id = o.job_id;
-      t.learner_id = o.learner_id;
-      t.learner_steps = agent.updates();
-      t.env_steps = env_steps;
-      t.replay_size = static_cast<uint64_t>(replay.size());
-      t.updates_per_s = static_cast<float>(static_cast<double>(tel_updates) / dt);
-      const double n = std::max<double>(1, static_cast<double>(win.updates));
-      t.critic_loss = static_cast<float>(win.critic / n);
-      t.actor_loss = static_cast<float>(win.actor / n);
-      t.q_mean = static_cast<float>(win.q / n);
-      t.temperature = win.temperature;
-      {
-        std::lock_guard lock(ep_mu);
-        t.eval_f1 = static_cast<float>(report.last_eval_f1);
-      }
-      {
-        std::lock_guard lock(lag_mu);
-        t.policy_lag = lag_n ? static_cast<float>(lag_sum / static_cast<double>(lag_n)) : 0.0f;
-        lag_sum = 0, lag_n = 0;
-      }
-      t.idle_fraction = training_started ? static_cast<float>(std::min(1.0, (blocked - blocked0) / dt)) : 1.0f;
-      t.dropped_samples = dropped.load() + t_sub->stats().invalid.load() + t_sub->stats().rejected.load();
-      t.unix_s = unix_now();
-      (void)tel_pub->write(t);
-      if (o.on_progress) {
-        LearnerProgress p;
-        p.env_steps = env_steps;
-        {
-          std::lock_guard lock(ep_mu);
-          p.best_eval_f1 = static_cast<float>(std::max(0.0, report.best_eval_f1));
-        }
-        p.checkpoint_version = report.checkpoint_version;
-        o.on_progress(p);
-      }
-      blocked0 = blocked;
-      win = Window{};
-      tel_updates = 0;
-      tel_time = now;
-    }
-    if (now - log_time >= std::chrono::seconds(10)) {
-      log_line(LogLevel::kInfo, who,
-               "env steps " + std::to_string(env_steps) + ", updates " + std::to_string(agent.updates()) +
-                   ", weights v" + std::to_string(version));
-      log_time = now;
-    }
-    if (training_started && now - ckpt_time >= std::chrono::duration<double>(o.checkpoint_every_s)) {
-      const Status st = write_checkpoint();
-      if (!st.ok()) log_line(LogLevel::kWarn, who, "checkpoint failed (training continues): " + st.message());
-      ckpt_time = now;
-    }
-  }
-  limiter.close();
-  if (since_publish > 0) publish_weights();
-  PIANOLA_RETURN_IF_ERROR(write_checkpoint());
-  report.env_steps = env_steps_base + static_cast<uint64_t>(replay.total_added());
-  report.updates = agent.updates();
-  report.version = version;
-  report.dropped = dropped.load() + t_sub->stats().invalid.load() + t_sub->stats().rejected.load();
-  const double wall = std::chrono::duration<double>(Clock::now() - train_start).count();
-  report.idle_fraction =
-      training_started && wall > 0 ? std::min(1.0, (limiter.blocked_seconds() - blocked_at_train_start) / wall) : 1.0;
-  return report;
+Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown) {
+  LearnerService service(bus, options, shutdown);
+  return service.run();
 }
 
 }  // namespace pianola::learner
