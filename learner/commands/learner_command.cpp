@@ -1,13 +1,16 @@
 // `pianola learner`: one specialist learner process (in the pianola-learner binary, the only one that
 // links libtorch).
 #include <cstdio>
+#include <map>
+#include <string>
 
 #include "actors/env/config.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/json.h"
 #include "common/log.h"
 #include "learner/leased.h"
+#include "learner/registry.h"
 #include "learner/service.h"
 
 namespace pianola {
@@ -20,8 +23,9 @@ constexpr const char* kUsage =
     "\n"
     "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [DDS flags]\n"
     "\n"
-    "Trains one DroQ specialist on one clip from the transitions `pianola actor --job ID` processes\n"
-    "publish. Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
+    "Trains one specialist on one clip from the transitions `pianola actor --job ID` processes\n"
+    "publish, with DroQ unless --set learner.algorithm=NAME names another learning algorithm.\n"
+    "Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
     "DIR/<job>/v<version>.pnl (and over DDS). Restarted with the same --out it resumes from the newest\n"
     "valid checkpoint. Prints a JSON report on stdout when done.\n"
     "\n"
@@ -45,6 +49,14 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
 
 int fail(const Status& st) { return command_failure("learner", st); }
 
+// The settings a typo in should stop the learner here, not fail every job: the task's (the actors
+// use them) and the learning algorithm's name.
+Status check_config(const std::map<std::string, std::string>& config) {
+  if (auto env_settings = env::EnvSettings::from_key_values(config); !env_settings.ok()) return env_settings.status();
+  if (auto algorithm = learner::algorithm_for(config); !algorithm.ok()) return algorithm.status();
+  return Status::success();
+}
+
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
   for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "target-f1", "seed"})
@@ -53,8 +65,7 @@ int run_scheduled(const Args& args) {
                                    " comes with each lease under --scheduler (give it to `pianola submit`)"));
   auto config = config_from_args(args);
   if (!config.ok()) return fail(config.status());
-  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok())
-    return fail(env_settings.status());
+  if (Status st = check_config(*config); !st.ok()) return fail(st);
   auto publish = args.get_int("publish-every", 50, 1, 1000000);
   auto lag = args.get_int("max-policy-lag", 50, 1, 1000000);
   auto ckpt = args.get_double("checkpoint-every", 30);
@@ -97,10 +108,7 @@ int learner_command_main(int argc, char** argv) {
   if (!song.ok()) return fail(song.status());
   auto config = config_from_args(*args);
   if (!config.ok()) return fail(config.status());
-  // The task settings are the actors' to use, but a typo should stop the job here, not on every actor.
-  if (auto env_settings = env::EnvSettings::from_key_values(*config); !env_settings.ok()) {
-    return fail(env_settings.status());
-  }
+  if (Status st = check_config(*config); !st.ok()) return fail(st);
   auto clip = args->get_int("clip", 0, 0, 100000);
   auto steps = args->get_int("steps", 100000, 1, 1LL << 50);
   auto seed = args->get_int("seed", 1, 0, 1LL << 62);
