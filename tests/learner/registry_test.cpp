@@ -193,6 +193,21 @@ TEST_P(EveryAlgorithm, RefusesACheckpointOfAnotherAlgorithmAndChangesNothing) {
   expect_same_state(before, algorithm->save_state());
 }
 
+// Checkpoints written before there was a choice of algorithm carry no kAlgorithmKey: they load.
+TEST_P(EveryAlgorithm, LoadsAnArchiveWithoutTheAlgorithmStamp) {
+  auto trained = make(GetParam(), kSeed);
+  ASSERT_NE(trained, nullptr);
+  std::mt19937_64 rng(19);
+  (void)trained->update(synthetic_batch(trained->data_needs().batch_size, rng));
+  Archive unstamped = trained->save_state();
+  ASSERT_EQ(unstamped.metadata.erase(kAlgorithmKey), 1u);
+  auto restored = make(GetParam(), kSeed + 1);
+  ASSERT_NE(restored, nullptr);
+  const Status st = restored->load_state(unstamped);
+  ASSERT_TRUE(st.ok()) << st.message();
+  expect_same_state(trained->save_state(), restored->save_state());
+}
+
 INSTANTIATE_TEST_SUITE_P(Registry, EveryAlgorithm, ::testing::ValuesIn(registry_names()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
