@@ -1,14 +1,17 @@
 // `pianola learner`: one specialist learner process (in the pianola-learner binary, the only one that
 // links libtorch).
 #include <cstdio>
+#include <map>
+#include <string>
 
 #include "actors/env/config.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/json.h"
 #include "common/log.h"
 #include "learner/droq_config.h"
 #include "learner/leased.h"
+#include "learner/registry.h"
 #include "learner/service.h"
 
 namespace pianola {
@@ -21,8 +24,9 @@ constexpr const char* kUsage =
     "\n"
     "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [DDS flags]\n"
     "\n"
-    "Trains one DroQ specialist on one clip from the transitions `pianola actor --job ID` processes\n"
-    "publish. Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
+    "Trains one specialist on one clip from the transitions `pianola actor --job ID` processes\n"
+    "publish, with DroQ unless --set learner.algorithm=NAME names another learning algorithm.\n"
+    "Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
     "DIR/<job>/v<version>.pnl (and over DDS). Restarted with the same --out it resumes from the newest\n"
     "valid checkpoint. Prints a JSON report on stdout when done.\n"
     "\n"
@@ -47,10 +51,12 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
 int fail(const Status& st) { return command_failure("learner", st); }
 
 // The whole effective config is checked before anything starts: the env's keys too (the actors
-// use them, but a typo should stop the job here, not on every actor) and DroQ's.
+// use them, but a typo should stop the job here, not on every actor), DroQ's, and the learning
+// algorithm's name.
 std::vector<ConfigCheck> job_config_checks() {
   return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
-          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
+          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::algorithm_for(kv).status(); }};
 }
 
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.

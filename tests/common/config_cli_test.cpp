@@ -63,8 +63,8 @@ struct BadSetting {
 const std::vector<BadSetting>& bad_settings() {
   static const std::vector<BadSetting> kBad = {
       {"drq.lr=5", "drq.lr",
-       "config key 'drq.lr' has an unknown prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., droq., "
-       "job.)"},
+       "config key 'drq.lr' has an unknown prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., "
+       "learner., droq., job.)"},
       {"scene.hand= x", "scene.hand", "config key 'scene.hand' = ' x': expected one of shadow_e3m5"},
       {"task.energy_coef=inf", "task.energy_coef",
        "config key 'task.energy_coef' = 'inf': expected a finite decimal number >= 0"},

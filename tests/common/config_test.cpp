@@ -250,11 +250,12 @@ TEST(ConfigPrefixes, AJobConfigKeyNeedsAKnownPrefix) {
     EXPECT_TRUE(check_job_config_key(ok).ok()) << ok;
   EXPECT_EQ(check_job_config_key("drq.lr").message(),
             "config key 'drq.lr' has an unknown prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., "
-            "droq., job.)");
-  EXPECT_EQ(check_job_config_key("learner.lr").message(),
-            "config key 'learner.lr' has an unknown prefix 'learner.' (known prefixes: scene., task., droq., job.)");
+            "learner., droq., job.)");
+  EXPECT_EQ(check_job_config_key("trainer.lr").message(),
+            "config key 'trainer.lr' has an unknown prefix 'trainer.' (known prefixes: scene., task., learner., droq., "
+            "job.)");
   EXPECT_EQ(check_job_config_key("seed").message(),
-            "config key 'seed' has no prefix (known prefixes: scene., task., droq., job.)");
+            "config key 'seed' has no prefix (known prefixes: scene., task., learner., droq., job.)");
   EXPECT_NE(check_job_config_key(".lr").message().find("has no prefix"), std::string::npos);
   EXPECT_EQ(check_job_config_key("droq.lr ").message(),
             "config key 'droq.lr ' is not a valid key: keys use only letters, digits, '_', '.' and '-'");
