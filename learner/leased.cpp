@@ -86,6 +86,8 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
     lo.max_policy_lag = o.max_policy_lag;
     lo.keep_checkpoints = o.keep_checkpoints;
     lo.config = o.config;
+    lo.state_dim = o.state_dim;
+    lo.action_dim = o.action_dim;
     lo.stop = [&] { return lease.lost(); };
     lo.on_progress = [&](const LearnerProgress& p) { lease.report(p.env_steps, p.best_eval_f1, p.checkpoint_version); };
     lease.report(0, 0, have);

@@ -21,6 +21,7 @@ struct LeasedLearnerOptions {
   std::string learner_id;                     // the worker id, e.g. "learner@host:pid"
   std::string checkpoint_dir;                 // <dir>/<job>/v<version>.pnl, as run_learner
   std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys for every job
+  int state_dim = 0, action_dim = 0;          // the transition sizes its config's hand gives (LearnerOptions)
   double checkpoint_every_s = 30;
   int publish_every_updates = 50;
   uint32_t max_policy_lag = 50;

@@ -130,7 +130,11 @@ Result<LearnerReport> LearnerService::run() {
 // ---- set-up ----------------------------------------------------------------------------------
 
 Status LearnerService::build_algorithm() {
-  auto algorithm = make_algorithm(o_.config, JobDims{kGoalDim + kStateDim, kActionDim}, o_.seed);
+  if (o_.state_dim <= 0 || o_.state_dim > kMaxStateDim || o_.action_dim <= 0 || o_.action_dim > kMaxActionDim)
+    return invalid_argument("job '" + o_.job_id + "': transition sizes state " + std::to_string(o_.state_dim) +
+                            " and action " + std::to_string(o_.action_dim) + " are not a hand's (1.." +
+                            std::to_string(kMaxStateDim) + ", 1.." + std::to_string(kMaxActionDim) + ")");
+  auto algorithm = make_algorithm(o_.config, JobDims{kGoalDim + o_.state_dim, o_.action_dim}, o_.seed);
   if (!algorithm.ok()) return algorithm.status();
   algorithm_ = std::move(algorithm).value();
   needs_ = algorithm_->data_needs();
@@ -174,7 +178,7 @@ Status LearnerService::resume() {
 Status LearnerService::make_feed() {
   if (needs_.source != DataNeeds::Source::kReplayTransitions)
     return invalid_argument("learning algorithm '" + algorithm_->name() + "' needs a data source this service lacks");
-  replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, kStateDim, kActionDim);
+  replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, o_.state_dim, o_.action_dim);
   const int64_t batch = needs_.batch_size;
   const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
   limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
@@ -206,6 +210,8 @@ Status LearnerService::announce_job() {
   spec.config = format_key_values(o_.config);
   spec.max_policy_lag = o_.max_policy_lag;
   spec.owner = o_.learner_id;
+  spec.state_dim = static_cast<uint32_t>(o_.state_dim);
+  spec.action_dim = static_cast<uint32_t>(o_.action_dim);
   auto pub = bus_.publisher<JobSpec>(topics::kJobs);
   if (!pub.ok()) return pub.status();
   job_pub_ = std::move(pub).value();

@@ -30,6 +30,10 @@ struct LearnerOptions {
   uint32_t max_policy_lag = 50;               // transitions from weights older than this many versions are dropped
   int keep_checkpoints = 3;                   // files kept per job on disk
   std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys (effective config)
+  // The job's transition sizes: the hand's (env::transition_dims of the config's scene), announced
+  // in the JobSpec and checked on every transition. Required (> 0).
+  int state_dim = 0;
+  int action_dim = 0;
   // Optional, called from the training thread: `stop` before every update (true: checkpoint and
   // return, as on shutdown); `on_progress` about once a second.
   std::function<bool()> stop;

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "actors/env/config.h"
+#include "actors/env/task.h"
 #include "common/cli/args.h"
 #include "common/cli/job_args.h"
 #include "common/json.h"
@@ -59,6 +60,13 @@ std::vector<ConfigCheck> job_config_checks() {
           [](const auto& kv) { return learner::algorithm_for(kv).status(); }};
 }
 
+// The transition sizes the config's hand gives (from the hand registry; no model is compiled).
+Result<env::TransitionDims> job_dims(const std::map<std::string, std::string>& config) {
+  auto settings = env::EnvSettings::from_key_values(config);
+  if (!settings.ok()) return settings.status();
+  return env::transition_dims(settings->scene);
+}
+
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
   for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "target-f1", "seed"})
@@ -77,6 +85,10 @@ int run_scheduled(const Args& args) {
   o.learner_id = process_id("learner");
   o.checkpoint_dir = *args.get("out");
   o.config = std::move(config).value();
+  auto dims = job_dims(o.config);
+  if (!dims.ok()) return fail(dims.status());
+  o.state_dim = dims->state;
+  o.action_dim = dims->action;
   o.checkpoint_every_s = *ckpt;
   o.publish_every_updates = static_cast<int>(*publish);
   o.max_policy_lag = static_cast<uint32_t>(*lag);
@@ -133,6 +145,10 @@ int learner_command_main(int argc, char** argv) {
   o.publish_every_updates = static_cast<int>(*publish);
   o.max_policy_lag = static_cast<uint32_t>(*lag);
   o.config = std::move(config).value();
+  auto dims = job_dims(o.config);
+  if (!dims.ok()) return fail(dims.status());
+  o.state_dim = dims->state;
+  o.action_dim = dims->action;
 
   ShutdownSignal shutdown;
   BusOptions bo = args->bus_options();
