@@ -25,7 +25,7 @@ std::vector<pianola::Command> all_commands() {
 void usage(const std::vector<pianola::Command>& commands) {
   std::printf("usage: pianola COMMAND [ARGS]   (pianola COMMAND --help for a command's flags)\n\ncommands:\n");
   for (const auto& c : commands) std::printf("  %-10s %s\n", c.name.c_str(), c.summary.c_str());
-  std::printf("  %-10s %s\n", "learner", "train one DroQ specialist (runs pianola-learner)");
+  std::printf("  %-10s %s\n", "learner", "train a specialist, one clip or jobs by lease (runs pianola-learner)");
   std::printf("  %-10s %s\n", "version", "print the version");
 }
 

@@ -56,7 +56,7 @@ class DroqAgent {
   UpdateStats update(const Batch& batch);
   uint64_t updates() const;
 
-  // The actor's parameters under policy::kArchitecture's names (actors/policy/policy.h).
+  // The actor's parameters under policy::kArchitecture's names (common/policy/policy.h).
   std::vector<Tensor> policy_tensors() const;
 
   // Everything needed to continue exactly: all networks, target critics, optimizer moments and

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
 #include "common/cli/job_args.h"
 #include "deploy/fleet/supervisor.h"
 #include "common/cli/args.h"
@@ -53,6 +54,9 @@ int run(int argc, char** argv) {
   for (const Status& st : {nactors.status(), eval_every.status()})
     if (!st.ok()) return fail(st);
   if (*nactors + *nlearners == 0) return fail(invalid_argument("nothing to run: --actors 0 and no --learners"));
+  // The learners' settings, checked before any child starts (each would refuse them, in a restart loop).
+  if (*nlearners > 0)
+    if (auto config = config_from_args(*args, job_config_checks()); !config.ok()) return fail(config.status());
   if (*nlearners > 0 && !args->has("out")) return fail(invalid_argument("--learners needs --out DIR"));
   const std::string log_dir = args->get_or("log-dir", "");
   if (!log_dir.empty()) {

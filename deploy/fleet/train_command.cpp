@@ -9,15 +9,14 @@
 #include <thread>
 #include <unistd.h>
 
-#include "actors/env/config.h"
 #include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
 #include "common/cli/job_args.h"
 #include "common/cli/args.h"
 #include "common/dds/bus.h"
 #include "common/process.h"
 #include "common/shutdown.h"
 #include "common/dds/topics.h"
-#include "learner/droq_config.h"
 
 namespace pianola {
 namespace {
@@ -36,15 +35,6 @@ constexpr const char* kUsage =
     "same --out resumes.\n";
 
 int fail(const Status& st) { return command_failure("train", st); }
-
-// The children's config, checked whole before any child starts (each would refuse it, but later,
-// once per child, and with the others already running): the env's keys and DroQ's, by their own
-// tables. DroQ's is pianola_droq_config, which links no libtorch (learner/CMakeLists.txt); the env's
-// is in pianola_env, which this binary links anyway.
-std::vector<ConfigCheck> job_config_checks() {
-  return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
-          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
-}
 
 struct Progress {
   std::mutex mu;

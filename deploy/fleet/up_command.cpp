@@ -16,8 +16,8 @@
 #include <unistd.h>
 
 #include "common/music/builtin.h"
-#include "actors/env/config.h"
 #include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
 #include "common/cli/job_args.h"
 #include "deploy/fleet/supervisor.h"
 #include "common/cli/args.h"
@@ -27,7 +27,6 @@
 #include "common/process.h"
 #include "common/shutdown.h"
 #include "common/dds/topics.h"
-#include "learner/droq_config.h"
 #include "common/scheduling/client.h"
 
 namespace pianola {
@@ -48,15 +47,6 @@ constexpr const char* kUsage =
     "Children's logs go to DIR/logs/.\n";
 
 int fail(const Status& st) { return command_failure("up", st); }
-
-// The children's config, checked whole before any child starts (each would refuse it, but later,
-// once per child, and with the others already running): the env's keys and DroQ's, by their own
-// tables. DroQ's is pianola_droq_config, which links no libtorch (learner/CMakeLists.txt); the env's
-// is in pianola_env, which this binary links anyway.
-std::vector<ConfigCheck> job_config_checks() {
-  return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
-          [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); }};
-}
 
 struct Live {
   std::mutex mu;

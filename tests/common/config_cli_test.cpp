@@ -110,13 +110,16 @@ TEST(ConfigCli, LearnerRefusesABadSettingBeforeStartingAnything) {
   }
 }
 
-TEST(ConfigCli, ScheduledLearnerAndUpRefuseABadSetting) {
+TEST(ConfigCli, ScheduledLearnerUpAndAgentRefuseABadSetting) {
   const BadSetting& bad = bad_settings()[0];
   std::string dir = testing::temp_dir("scheduled");
   expect_refused("learner", {"learner", "--scheduler", "--out", dir, "--set", bad.set}, bad, dir);
   fs::remove_all(dir);
   dir = testing::temp_dir("up");
   expect_refused("up", {"up", "--out", dir, "--steps", "100", "--set", bad.set}, bad, dir);
+  fs::remove_all(dir);
+  dir = testing::temp_dir("agent");
+  expect_refused("agent", {"agent", "--learners", "1", "--actors", "0", "--out", dir, "--set", bad.set}, bad, dir);
   fs::remove_all(dir);
 }
 

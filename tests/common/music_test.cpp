@@ -1,4 +1,4 @@
-// Tests of actors/music: the MIDI reader against the corpus CSVs and against python3-mido, bad
+// Tests of common/music: the MIDI reader against the corpus CSVs and against python3-mido, bad
 // input, never crashing on damaged files, note trajectories, clips, goal windows and
 // `pianola song inspect` as a real process.
 #include <algorithm>

@@ -258,7 +258,7 @@ std::vector<float> reference_mean_action(const std::vector<Tensor>& ts, const st
   return a;
 }
 
-// (5) policy_tensors: exactly actors/policy/policy.h's names and shapes, and the network act() runs.
+// (5) policy_tensors: exactly common/policy/policy.h's names and shapes, and the network act() runs.
 TEST(DroqAgent, PolicyTensorsMatchPolicyHeader) {
   const DroqConfig c;  // 256 x 3
   DroqAgent agent(c, kObservationDim, kActionDim, 5);
