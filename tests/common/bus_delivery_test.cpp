@@ -244,9 +244,9 @@ TEST_P(Delivery, MalformedAndForeignSamplesAreCountedNotDelivered) {
 
   std::vector<Transition> bad;
   bad.push_back(step_transition(100));
-  bad.back().state.resize(12);  // wrong length
+  bad.back().state.resize(12);  // not next_state's length
   bad.push_back(step_transition(101));
-  bad.back().action.pop_back();  // wrong length
+  bad.back().action.assign(kMaxActionDim + 1, 0.0f);  // more than any hand has
   bad.push_back(step_transition(102));
   bad.back().next_state[9] = std::numeric_limits<float>::quiet_NaN();
   bad.push_back(step_transition(103));

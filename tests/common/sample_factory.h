@@ -70,6 +70,10 @@ class SampleFactory {
     t.next_state.resize(kStateDim, 0.25f);
     t.action.resize(kActionDim, -0.5f);
   }
+  void make_valid(JobSpec& j) {
+    j.state_dim = 1 + j.state_dim % kMaxStateDim;
+    j.action_dim = 1 + j.action_dim % kMaxActionDim;
+  }
   void make_valid(TransitionBatch& b) {
     if (b.transitions.empty()) fill(b.transitions.emplace_back());
     for (auto& t : b.transitions) {
