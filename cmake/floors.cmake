@@ -56,20 +56,25 @@ function(pianola_link_closure target out)
   set(${out} ${seen} PARENT_SCOPE)
 endfunction()
 
-# Fails the configuration when a target under `dir` links one of the forbidden names; each forbidden
+# Fails the configuration when one of `targets` links one of the forbidden names; each forbidden
 # entry is a regular expression matched against target names and library paths.
-function(pianola_forbid_links dir why)
-  pianola_targets_under(${PROJECT_SOURCE_DIR}/${dir} targets)
+function(pianola_forbid_target_links targets where why)
   foreach(t IN LISTS targets)
     pianola_link_closure(${t} closure)
     foreach(item IN LISTS closure)
       foreach(pattern IN LISTS ARGN)
         if(item MATCHES "${pattern}")
-          message(FATAL_ERROR "floors: ${t} (${dir}/) links ${item}, but ${why} (cmake/floors.cmake)")
+          message(FATAL_ERROR "floors: ${t} (${where}) links ${item}, but ${why} (cmake/floors.cmake)")
         endif()
       endforeach()
     endforeach()
   endforeach()
+endfunction()
+
+# The same for every target defined under `dir`.
+function(pianola_forbid_links dir why)
+  pianola_targets_under(${PROJECT_SOURCE_DIR}/${dir} targets)
+  pianola_forbid_target_links("${targets}" "${dir}/" "${why}" ${ARGN})
 endfunction()
 
 set(PIANOLA_SQLITE_PATTERNS "^SQLite::" "sqlite3")
@@ -80,6 +85,10 @@ pianola_forbid_links(common "floor 0 links no MuJoCo, libtorch or SQLite"
                      ${PIANOLA_SQLITE_PATTERNS} ${PIANOLA_TORCH_PATTERNS} ${PIANOLA_MUJOCO_PATTERNS})
 pianola_forbid_links(actors "actors link neither SQLite nor libtorch" ${PIANOLA_SQLITE_PATTERNS} ${PIANOLA_TORCH_PATTERNS})
 pianola_forbid_links(scheduler "only learners link libtorch" ${PIANOLA_TORCH_PATTERNS})
+# `pianola` itself never loads libtorch: the commands that need it live in pianola-learner.
+if(TARGET pianola)
+  pianola_forbid_target_links(pianola "the pianola binary" "only pianola-learner links libtorch" ${PIANOLA_TORCH_PATTERNS})
+endif()
 if(EXISTS ${PROJECT_SOURCE_DIR}/collector/CMakeLists.txt)
   pianola_forbid_links(collector "collectors link neither SQLite nor libtorch"
                        ${PIANOLA_SQLITE_PATTERNS} ${PIANOLA_TORCH_PATTERNS})
