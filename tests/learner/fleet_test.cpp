@@ -12,8 +12,9 @@
 #include <gtest/gtest.h>
 
 #include "common/checkpoint/archive.h"
-#include "common/process.h"
+#include "common/checkpoint/transport.h"
 #include "common/dds/topics.h"
+#include "common/process.h"
 #include "tests/common/fleet_helpers.h"
 #include "tests/common/test_bus.h"
 
@@ -161,13 +162,16 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
   Watch watch(job);
   ChildProcess learner = spawn_learner(job, out);
   ChildProcess actor = spawn_actor(job, job + "/a");
-  // Wait for a checkpoint written after training started.
+  // Wait for a checkpoint written after training started. Only the checkpoint files count (what a
+  // learner resumes from): a write_file_atomic temporary (".v5.pnl.tmp.XXXXXX") is whole while it is
+  // fsynced, before its rename, and a kill in that window leaves no checkpoint behind.
   uint64_t ckpt_updates = 0;
   std::string ckpt_file;
   ASSERT_TRUE(watch.until(
       [&] {
         std::error_code ec;
         for (const auto& e : fs::directory_iterator(fs::path(out) / job, ec)) {
+          if (!checkpoint_file_version(e.path().filename().string())) continue;
           auto bytes = read_file(e.path().string());
           if (!bytes.ok()) continue;
           auto a = decode_archive(*bytes, e.path().string());
