@@ -15,8 +15,8 @@
 #include <random>
 #include <vector>
 
-#include "common/music/trajectory.h"
 #include "common/messages.h"
+#include "common/music/trajectory.h"
 #include "common/status.h"
 
 namespace pianola::learner {

@@ -13,11 +13,11 @@
 #include <variant>
 
 #include "common/checkpoint/archive.h"
+#include "common/dds/topics.h"
 #include "common/hash.h"
 #include "common/json.h"
 #include "common/log.h"
 #include "common/process.h"
-#include "common/dds/topics.h"
 
 namespace pianola::scheduler {
 namespace {

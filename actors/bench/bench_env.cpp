@@ -1,6 +1,8 @@
 // `pianola bench env`: control steps/s of the piano env on one core, with raw MuJoCo stepping of
 // the same model (10 x mj_step per control step, same actions) measured in the same run, and the
 // share of step time that is not physics (goal window, observation, rewards, OT, metrics).
+#include "actors/bench/bench_env.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -9,10 +11,9 @@
 #include <vector>
 
 #include "actors/env/task.h"
-#include "common/music/builtin.h"
-#include "actors/bench/bench_env.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
+#include "common/music/builtin.h"
 
 namespace pianola {
 namespace {

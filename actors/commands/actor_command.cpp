@@ -1,10 +1,10 @@
 // `pianola actor`: one stateless actor process for a job (thin main over actors/worker).
 #include <cstdio>
 
-#include "actors/worker/actor.h"
 #include "actors/commands/commands.h"
-#include "common/cli/job_args.h"
+#include "actors/worker/actor.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 
 namespace pianola {
 namespace {

@@ -2,10 +2,10 @@
 #include <cstdio>
 #include <string>
 
-#include "actors/env/task.h"
 #include "actors/commands/commands.h"
-#include "common/cli/job_args.h"
+#include "actors/env/task.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/json.h"
 
 namespace pianola {

@@ -5,6 +5,8 @@
 // Each measurement runs a writer and a reader as separate processes (this binary, hidden verb
 // `bench transport-peer`), so the figures include what a real actor -> learner link pays:
 // conversion to wire types, serialization, loopback UDP, deserialization, validation.
+#include "common/bench/bench_transport.h"
+
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -17,7 +19,6 @@
 #include <thread>
 #include <unistd.h>
 
-#include "common/bench/bench_transport.h"
 #include "common/cli/args.h"
 #include "common/dds/bus.h"
 #include "common/dds/dds_config.h"

@@ -72,7 +72,8 @@ Result<double> Args::get_double(std::string_view name, double fallback) const {
   if (!v) return fallback;
   char* end = nullptr;
   const double out = std::strtod(v->c_str(), &end);
-  if (end == v->c_str() || *end != '\0') return invalid_argument("--" + std::string(name) + " '" + *v + "' is not a number");
+  if (end == v->c_str() || *end != '\0')
+    return invalid_argument("--" + std::string(name) + " '" + *v + "' is not a number");
   return out;
 }
 
@@ -80,8 +81,10 @@ std::string flag_help(const std::vector<FlagSpec>& flags, bool dds) {
   std::string out;
   auto line = [&](const std::string& left, const std::string& help) {
     std::string l = "  " + left;
-    if (l.size() < 26) l.resize(26, ' ');
-    else l += "  ";
+    if (l.size() < 26)
+      l.resize(26, ' ');
+    else
+      l += "  ";
     out += l + help + "\n";
   };
   for (const auto& f : flags) line("--" + f.name + (f.takes_value ? " VALUE" : ""), f.help);

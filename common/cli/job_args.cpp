@@ -3,10 +3,10 @@
 #include <cstdio>
 #include <unistd.h>
 
-#include "common/music/builtin.h"
-#include "common/music/midi.h"
 #include "common/checkpoint/archive.h"
 #include "common/config.h"
+#include "common/music/builtin.h"
+#include "common/music/midi.h"
 #include "common/process.h"
 
 namespace pianola {

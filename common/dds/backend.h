@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "common/dds/bus_options.h"
-#include "common/messages.h"
 #include "common/dds/qos.h"
+#include "common/messages.h"
 #include "common/status.h"
 
 namespace pianola {

@@ -21,12 +21,12 @@
 
 #include "common/dds/backend.h"
 #include "common/dds/bus_options.h"
-#include "common/log.h"
-#include "common/messages.h"
 #include "common/dds/qos.h"
-#include "common/status.h"
 #include "common/dds/topics.h"
 #include "common/dds/validate.h"
+#include "common/log.h"
+#include "common/messages.h"
+#include "common/status.h"
 
 namespace pianola {
 

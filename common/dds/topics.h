@@ -7,8 +7,8 @@
 #include <span>
 #include <string_view>
 
-#include "common/messages.h"
 #include "common/dds/qos.h"
+#include "common/messages.h"
 
 namespace pianola {
 

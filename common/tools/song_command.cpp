@@ -3,11 +3,11 @@
 #include <cstdio>
 #include <string>
 
+#include "common/cli/args.h"
+#include "common/json.h"
 #include "common/music/midi.h"
 #include "common/music/trajectory.h"
 #include "common/tools/commands.h"
-#include "common/cli/args.h"
-#include "common/json.h"
 
 namespace pianola {
 namespace {

@@ -5,14 +5,14 @@
 #include <mutex>
 #include <set>
 
-#include "common/tools/commands.h"
-#include "common/dds/dispatch.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
+#include "common/dds/dispatch.h"
+#include "common/dds/topics.h"
 #include "common/json.h"
 #include "common/shutdown.h"
-#include "common/dds/topics.h"
+#include "common/tools/commands.h"
 
 namespace pianola {
 namespace {

@@ -6,14 +6,14 @@
 #include <filesystem>
 #include <unistd.h>
 
-#include "deploy/fleet/commands.h"
-#include "deploy/fleet/config_checks.h"
-#include "common/cli/job_args.h"
-#include "deploy/fleet/supervisor.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus_options.h"
 #include "common/process.h"
 #include "common/shutdown.h"
+#include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
+#include "deploy/fleet/supervisor.h"
 
 namespace pianola {
 namespace {

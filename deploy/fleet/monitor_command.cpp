@@ -5,14 +5,14 @@
 #include <termios.h>
 #include <unistd.h>
 
-#include "deploy/fleet/commands.h"
-#include "common/cli/job_args.h"
-#include "deploy/fleet/monitor.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
+#include "common/dds/topics.h"
 #include "common/process.h"
 #include "common/shutdown.h"
-#include "common/dds/topics.h"
+#include "deploy/fleet/commands.h"
+#include "deploy/fleet/monitor.h"
 
 namespace pianola {
 namespace {

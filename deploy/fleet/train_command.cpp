@@ -9,14 +9,14 @@
 #include <thread>
 #include <unistd.h>
 
-#include "deploy/fleet/commands.h"
-#include "deploy/fleet/config_checks.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
+#include "common/dds/topics.h"
 #include "common/process.h"
 #include "common/shutdown.h"
-#include "common/dds/topics.h"
+#include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
 
 namespace pianola {
 namespace {

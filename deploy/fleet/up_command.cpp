@@ -15,19 +15,19 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "common/music/builtin.h"
-#include "deploy/fleet/commands.h"
-#include "deploy/fleet/config_checks.h"
-#include "common/cli/job_args.h"
-#include "deploy/fleet/supervisor.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
 #include "common/dds/bus_options.h"
-#include "common/hash.h"
-#include "common/process.h"
-#include "common/shutdown.h"
 #include "common/dds/topics.h"
+#include "common/hash.h"
+#include "common/music/builtin.h"
+#include "common/process.h"
 #include "common/scheduling/client.h"
+#include "common/shutdown.h"
+#include "deploy/fleet/commands.h"
+#include "deploy/fleet/config_checks.h"
+#include "deploy/fleet/supervisor.h"
 
 namespace pianola {
 namespace {

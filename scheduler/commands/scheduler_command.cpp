@@ -2,10 +2,10 @@
 // SIGINT/SIGTERM.
 #include <cstdio>
 
-#include "scheduler/commands/commands.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/shutdown.h"
+#include "scheduler/commands/commands.h"
 #include "scheduler/daemon.h"
 
 namespace pianola {

@@ -2,12 +2,12 @@
 // scheduler, each answered by the ControlReply with the same request id.
 #include <cstdio>
 
-#include "scheduler/commands/commands.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
 #include "common/json.h"
 #include "common/scheduling/client.h"
+#include "scheduler/commands/commands.h"
 
 namespace pianola {
 namespace {

@@ -10,14 +10,14 @@
 #include <filesystem>
 #include <set>
 
-#include "common/music/builtin.h"
-#include "common/music/midi.h"
-#include "scheduler/commands/commands.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
 #include "common/json.h"
+#include "common/music/builtin.h"
+#include "common/music/midi.h"
 #include "common/scheduling/client.h"
+#include "scheduler/commands/commands.h"
 
 namespace pianola {
 namespace {

@@ -1,10 +1,10 @@
 // Helpers for tests that use real DDS on loopback.
 #pragma once
 
-#include <gtest/gtest.h>
+#include <string>
 #include <unistd.h>
 
-#include <string>
+#include <gtest/gtest.h>
 
 #include "common/dds/bus.h"
 

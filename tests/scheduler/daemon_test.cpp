@@ -10,8 +10,8 @@
 
 #include <gtest/gtest.h>
 
-#include "common/process.h"
 #include "common/dds/topics.h"
+#include "common/process.h"
 #include "common/scheduling/client.h"
 #include "tests/common/test_bus.h"
 

@@ -2,6 +2,8 @@
 // on loopback DDS at the reference sizes. Reports env steps/s (fleet and per actor), the learner's
 // updates/s and idle fraction (time it waited for data), the actors' policy inference time, and, as
 // the baseline measured in the same run, one core stepping the same env alone.
+#include "deploy/fleet/bench/bench_fleet.h"
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -13,13 +15,12 @@
 #include <unistd.h>
 
 #include "actors/env/task.h"
-#include "common/music/builtin.h"
-#include "deploy/fleet/bench/bench_fleet.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
-#include "common/process.h"
 #include "common/dds/topics.h"
+#include "common/music/builtin.h"
+#include "common/process.h"
 
 namespace pianola {
 namespace {

@@ -17,16 +17,16 @@
 #include <thread>
 #include <unistd.h>
 
-#include "common/music/builtin.h"
-#include "deploy/fleet/bench/bench_fleet.h"
-#include "common/cli/job_args.h"
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dds/bus.h"
 #include "common/dds/bus_options.h"
-#include "common/process.h"
-#include "common/shutdown.h"
 #include "common/dds/topics.h"
+#include "common/music/builtin.h"
+#include "common/process.h"
 #include "common/scheduling/client.h"
+#include "common/shutdown.h"
+#include "deploy/fleet/bench/bench_fleet.h"
 
 namespace pianola {
 namespace {
