@@ -19,6 +19,7 @@
 #include "common/music/trajectory.h"
 #include "common/process.h"
 #include "learner/algorithm.h"
+#include "learner/blas_info.h"
 #include "learner/checkpoints.h"
 #include "learner/rate_limiter.h"
 #include "learner/registry.h"
@@ -240,6 +241,9 @@ void LearnerService::start() {
   std::string config;
   for (const auto& [k, v] : algorithm_->effective_config()) config += (config.empty() ? "" : ", ") + k + " = " + v;
   log_line(LogLevel::kInfo, who_, "algorithm " + algorithm_->name() + ": " + config);
+  const BlasInfo blas = blas_info();
+  log_line(LogLevel::kInfo, who_, "BLAS: " + blas.summary());
+  if (!blas.warning.empty()) log_line(LogLevel::kWarn, who_, "BLAS: " + blas.warning);
   log_line(LogLevel::kInfo, who_,
            "training song " + o_.song.title + " clip " + std::to_string(clip_.index) + " (" +
                std::to_string(trajectory_->num_steps()) + " steps), budget " + std::to_string(o_.step_budget) +

@@ -51,7 +51,7 @@ pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
 
 # learner/: DroQ, replay, rate limiting, the Eigen policy against libtorch's, every registry algorithm.
 pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
-             learner/policy_match_test.cpp learner/registry_test.cpp learner/telemetry_test.cpp
+             learner/policy_match_test.cpp learner/registry_test.cpp learner/telemetry_test.cpp learner/blas_info_test.cpp
              LIBS pianola_learner pianola_policy)
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)

@@ -13,6 +13,8 @@
 #include <torch/utils.h>
 
 #include "common/cli/args.h"
+#include "common/json.h"
+#include "learner/blas_info.h"
 #include "learner/droq.h"
 
 namespace pianola::learner {
@@ -129,13 +131,16 @@ int bench_learner_main(int argc, char** argv) {
   const double achieved = flops * updates_per_s;
   const double gemm_flops = 2.0 * kGemmSize * kGemmSize * kGemmSize * static_cast<double>(gemms) / gemm_s;
   const double ratio = achieved / gemm_flops;
+  const BlasInfo blas = blas_info();
   if (args->has("json")) {
     std::printf(
-        "{\"threads\":%lld,\"device\":\"%s\",\"updates\":%ld,\"updates_per_s\":%.3f,\"ms_per_update\":%.3f,"
+        "{\"blas\":%s,\"blas_core\":%s,\"blas_warning\":%s,\"threads\":%lld,\"device\":\"%s\",\"updates\":%ld,"
+        "\"updates_per_s\":%.3f,\"ms_per_update\":%.3f,"
         "\"flops_per_update\":%.0f,\"update_gflops\":%.3f,\"gemm_gflops\":%.3f,\"ratio\":%.4f,"
         "\"targets\":{\"ratio_min\":%.1f}}\n",
-        *threads, agent.device().c_str(), updates, updates_per_s, 1e3 / updates_per_s, flops, achieved / 1e9,
-        gemm_flops / 1e9, ratio, kTargetRatio);
+        json_quote(blas.config).c_str(), json_quote(blas.core).c_str(), json_quote(blas.warning).c_str(), *threads,
+        agent.device().c_str(), updates, updates_per_s, 1e3 / updates_per_s, flops, achieved / 1e9, gemm_flops / 1e9,
+        ratio, kTargetRatio);
   } else {
     std::printf("DroQ at obs %d, action %d, batch %d, MLP %dx%d, %d critics; %lld thread(s), %s; %ld updates\n",
                 kObservationDim, kActionDim, config.batch_size, config.hidden, config.layers, config.num_critics,
@@ -145,6 +150,8 @@ int bench_learner_main(int argc, char** argv) {
                 flops / 1e9);
     std::printf("GEMM %d^2:      %8.2f GFLOP/s  (torch::mm, same threads)\n", kGemmSize, gemm_flops / 1e9);
     std::printf("update / GEMM:    %8.3f  (target >= %.1f)\n", ratio, kTargetRatio);
+    std::printf("BLAS:             %s\n", blas.summary().c_str());
+    if (!blas.warning.empty()) std::printf("BLAS warning:     %s\n", blas.warning.c_str());
   }
   return 0;
 }
