@@ -1,5 +1,6 @@
 #include "learner/leased.h"
 
+#include <cstdio>
 #include <filesystem>
 
 #include "common/checkpoint/archive.h"
@@ -104,9 +105,17 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
     }
     const auto& r = *report;
     const float f1 = static_cast<float>(std::max(0.0, r.best_eval_f1));
-    if (r.reached_target || r.env_steps >= lo.step_budget) {
+    if (r.reached_target || r.budget_spent) {
       ++done_jobs;
-      if (Status st = lease.finish(JobOutcome::kSucceeded, "", f1, r.env_steps, r.checkpoint_version); !st.ok())
+      // A budget spent below the target is not a success (a job with no target succeeds on its budget).
+      const bool below = !r.reached_target && lo.target_f1 > 0;
+      char why[128] = "";
+      if (below)
+        std::snprintf(why, sizeof why, "best eval F1 %.3f < target %.3f after %llu env steps", f1, lo.target_f1,
+                      static_cast<unsigned long long>(r.env_steps));
+      if (Status st = lease.finish(below ? JobOutcome::kBelowTarget : JobOutcome::kSucceeded, why, f1, r.env_steps,
+                                   r.checkpoint_version);
+          !st.ok())
         log_line(LogLevel::kWarn, who, "reporting " + grant->job_id + ": " + st.message());
       if (o.on_job_done) o.on_job_done(grant->job_id, r);
     } else {

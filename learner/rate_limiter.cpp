@@ -1,5 +1,7 @@
 #include "learner/rate_limiter.h"
 
+#include <cmath>
+
 #include "common/status.h"
 
 namespace pianola::learner {
@@ -10,11 +12,15 @@ double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock:
 }  // namespace
 
 SamplesPerInsertLimiter::SamplesPerInsertLimiter(double samples_per_insert, int64_t min_size_to_sample,
-                                                 double error_buffer)
-    : spi_(samples_per_insert), min_size_(min_size_to_sample), error_buffer_(error_buffer) {
+                                                 double error_buffer, int64_t insert_slack)
+    : spi_(samples_per_insert),
+      min_size_(min_size_to_sample),
+      error_buffer_(error_buffer),
+      insert_slack_(insert_slack) {
   PIANOLA_CHECK(samples_per_insert > 0, "samples_per_insert must be > 0");
   PIANOLA_CHECK(min_size_to_sample >= 1, "min_size_to_sample must be >= 1");
   PIANOLA_CHECK(error_buffer >= 0, "error_buffer must be >= 0");
+  PIANOLA_CHECK(insert_slack >= 0, "insert_slack must be >= 0");
 }
 
 bool SamplesPerInsertLimiter::allowed_locked(int64_t n) const {
@@ -69,6 +75,11 @@ void SamplesPerInsertLimiter::close() {
 int64_t SamplesPerInsertLimiter::inserts() const {
   std::lock_guard<std::mutex> lock(mu_);
   return inserts_;
+}
+
+int64_t SamplesPerInsertLimiter::insert_limit() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return min_size_ + static_cast<int64_t>(std::ceil(static_cast<double>(samples_) / spi_)) + insert_slack_;
 }
 
 int64_t SamplesPerInsertLimiter::samples() const {

@@ -8,8 +8,14 @@
 // release a burst of min_size x spi catch-up samples (the reference trains at UTD 1 from the end of
 // warm-up on). With samples_per_insert 256, batch 256 and error_buffer 0: exactly one batch per insert
 // after the warm-up, the first one at the (min_size + 1)-th insert; error_buffer 256 also allows one
-// batch at the min_size-th. Inserts are never refused: actors are not slowed by the learner (DDS
-// keep-all gives back-pressure only if the learner stops reading).
+// batch at the min_size-th.
+//
+// The insert side (Reverb limits both): insert_limit() is how many inserts the ratio allows after
+// the samples taken so far, min_size + ceil(samples / samples_per_insert) + insert_slack. The
+// learner publishes it to its actors as an InsertCredit (learner/service.cpp) and they hold back
+// beyond it (actors/worker/actor.cpp), so that neither side outruns the other: in steady state
+// updates / (inserts - min_size) stays within insert_slack inserts of the configured ratio. The
+// limiter itself never refuses an insert (a transition already sent is always trained on).
 // Thread-safe; wait_to_sample blocks (condition variable, no polling) until allowed, a timeout, or
 // close(). After close() nothing may be sampled any more.
 #pragma once
@@ -24,7 +30,8 @@ namespace pianola::learner {
 class SamplesPerInsertLimiter {
  public:
   // samples_per_insert > 0, min_size_to_sample >= 1, error_buffer >= 0 (PIANOLA_CHECK).
-  SamplesPerInsertLimiter(double samples_per_insert, int64_t min_size_to_sample, double error_buffer);
+  SamplesPerInsertLimiter(double samples_per_insert, int64_t min_size_to_sample, double error_buffer,
+                          int64_t insert_slack = 0);
 
   void record_insert(int64_t n = 1);
   // True if a batch of `n` items may be sampled now (and records it); false otherwise.
@@ -36,6 +43,10 @@ class SamplesPerInsertLimiter {
 
   int64_t inserts() const;
   int64_t samples() const;
+  // min_size + ceil(samples / samples_per_insert) + insert_slack: inserts the ratio allows now.
+  int64_t insert_limit() const;
+  int64_t min_size_to_sample() const { return min_size_; }
+  int64_t insert_slack() const { return insert_slack_; }
   // Total time wait_to_sample has waited, including waits still in progress: the learner's idle time.
   double blocked_seconds() const;
 
@@ -44,6 +55,7 @@ class SamplesPerInsertLimiter {
   const double spi_;
   const int64_t min_size_;
   const double error_buffer_;
+  const int64_t insert_slack_;
   mutable std::mutex mu_;
   std::condition_variable cv_;
   int64_t inserts_ = 0, samples_ = 0;

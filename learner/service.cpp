@@ -9,7 +9,11 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <random>
 
 #include "common/checkpoint/archive.h"
@@ -24,6 +28,7 @@
 #include "learner/rate_limiter.h"
 #include "learner/registry.h"
 #include "learner/replay.h"
+#include "learner/service_config.h"
 #include "learner/telemetry.h"
 
 namespace pianola::learner {
@@ -65,6 +70,9 @@ class LearnerService {
   void publish_telemetry(uint64_t env_steps, Clock::time_point now);
   void report_progress(uint64_t env_steps) const;
   void publish_weights();
+  void publish_credit(Clock::time_point now, bool force);
+  uint32_t active_actors(Clock::time_point now);
+  double achieved_ratio() const;
   Status write_checkpoint();
   Archive checkpoint_archive(uint64_t env_steps) const;
   Result<LearnerReport> finish();
@@ -78,6 +86,7 @@ class LearnerService {
   const std::string who_;
 
   std::unique_ptr<Algorithm> algorithm_;
+  ServiceConfig service_;
   DataNeeds needs_;
   Clip clip_;
   std::shared_ptr<const music::NoteTrajectory> trajectory_;
@@ -92,10 +101,13 @@ class LearnerService {
   LagMeter lag_;
   EvalTracker eval_;
   LogRateLimiter drop_log_;
+  std::mutex actors_mu_;
+  std::map<std::string, Clock::time_point> actor_seen_;  // actors by their latest batch
 
   Publisher<JobSpec> job_pub_;
   Publisher<PolicyWeights> weights_pub_;
   Publisher<LearnerTelemetry> telemetry_pub_;
+  Publisher<InsertCredit> credit_pub_;
   std::unique_ptr<CheckpointPublisher> checkpoint_pub_;
 
   // The training thread's.
@@ -103,7 +115,10 @@ class LearnerService {
   Batch batch_;
   TelemetryWindow window_;
   std::string last_off_wire_;  // the previous window's stats that have no telemetry field
-  Clock::time_point telemetry_time_, checkpoint_time_, log_time_, train_start_;
+  Clock::time_point telemetry_time_, checkpoint_time_, log_time_, train_start_, credit_time_;
+  int64_t credit_limit_sent_ = -1;  // the insert limit of the latest InsertCredit
+  float recent_idle_ = 1;           // the latest telemetry window's idle fraction
+  uint64_t updates_at_start_ = 0;   // the algorithm's update count when this run began (resumes count on)
   double blocked_at_train_start_ = 0, blocked0_ = 0;
   uint64_t since_publish_ = 0;
   bool training_started_ = false;
@@ -135,6 +150,9 @@ Status LearnerService::build_algorithm() {
     return invalid_argument("job '" + o_.job_id + "': transition sizes state " + std::to_string(o_.state_dim) +
                             " and action " + std::to_string(o_.action_dim) + " are not a hand's (1.." +
                             std::to_string(kMaxStateDim) + ", 1.." + std::to_string(kMaxActionDim) + ")");
+  auto service = ServiceConfig::from_key_values(o_.config);
+  if (!service.ok()) return service.status().with_context("job '" + o_.job_id + "'");
+  service_ = std::move(service).value();
   auto algorithm = make_algorithm(o_.config, JobDims{kGoalDim + o_.state_dim, o_.action_dim}, o_.seed);
   if (!algorithm.ok()) return algorithm.status();
   algorithm_ = std::move(algorithm).value();
@@ -175,15 +193,20 @@ Status LearnerService::resume() {
 }
 
 // The replay buffer and its limiter, sized from the algorithm's data needs. A resumed job trains
-// again after a few batches' worth of new transitions, not after a whole warm-up.
+// again after a few batches' worth of new transitions, not after a whole warm-up. The insert slack
+// (how far actors may run ahead of the ratio) is two actor batches, or 8 updates' worth of data at
+// low ratios: small against a run's inserts (the achieved ratio converges to the configured one)
+// and enough that the learner never waits for a batch still in flight.
 Status LearnerService::make_feed() {
   if (needs_.source != DataNeeds::Source::kReplayTransitions)
     return invalid_argument("learning algorithm '" + algorithm_->name() + "' needs a data source this service lacks");
   replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, o_.state_dim, o_.action_dim);
   const int64_t batch = needs_.batch_size;
   const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
+  const auto slack =
+      std::max<int64_t>(2 * kDefaultTransitionBatch, static_cast<int64_t>(std::ceil(8.0 / needs_.updates_per_step)));
   limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
-                                                       4.0 * static_cast<double>(batch));
+                                                       4.0 * static_cast<double>(batch), slack);
   return Status::success();
 }
 
@@ -195,6 +218,9 @@ Status LearnerService::open_endpoints() {
   auto telemetry = bus_.publisher<LearnerTelemetry>(topics::kLearnerTelemetry);
   if (!telemetry.ok()) return telemetry.status();
   telemetry_pub_ = std::move(telemetry).value();
+  auto credit = bus_.publisher<InsertCredit>(topics::kCredit);
+  if (!credit.ok()) return credit.status();
+  credit_pub_ = std::move(credit).value();
   auto checkpoints = CheckpointPublisher::create(bus_, o_.learner_id);
   if (!checkpoints.ok()) return checkpoints.status();
   checkpoint_pub_ = std::move(checkpoints).value();
@@ -237,7 +263,9 @@ Status LearnerService::subscribe() {
 
 // The first weights go out before any update, so that actors can start the warm-up.
 void LearnerService::start() {
+  updates_at_start_ = algorithm_->updates();
   publish_weights();
+  publish_credit(Clock::now(), true);
   std::string config;
   for (const auto& [k, v] : algorithm_->effective_config()) config += (config.empty() ? "" : ", ") + k + " = " + v;
   log_line(LogLevel::kInfo, who_, "algorithm " + algorithm_->name() + ": " + config);
@@ -247,7 +275,8 @@ void LearnerService::start() {
   log_line(LogLevel::kInfo, who_,
            "training song " + o_.song.title + " clip " + std::to_string(clip_.index) + " (" +
                std::to_string(trajectory_->num_steps()) + " steps), budget " + std::to_string(o_.step_budget) +
-               " env steps, device " + algorithm_->device());
+               " env steps, " + std::to_string(needs_.updates_per_step) + " updates per env step (" +
+               collection_name(service_.collection) + "), device " + algorithm_->device());
   const auto now = Clock::now();
   telemetry_time_ = checkpoint_time_ = log_time_ = now;
   train_start_ = now;  // idle time counts from the end of the warm-up; reset then
@@ -259,6 +288,10 @@ void LearnerService::start() {
 // Transitions: only this job's clip, not too stale. Counted when refused, never trained on. The
 // bus has validated every transition of a batch (a malformed one drops the batch, counted there).
 void LearnerService::on_transitions(const TransitionBatch& batch) {
+  {
+    std::lock_guard lock(actors_mu_);
+    actor_seen_[batch.actor_id] = Clock::now();
+  }
   for (const Transition& t : batch.transitions) {
     Status st = Status::success();
     if (auto why = refusal(t)) st = invalid_argument(*why);
@@ -288,7 +321,8 @@ Invalid LearnerService::refusal(const Transition& t) const {
 
 // The stop conditions besides shutdown: the step budget, or an evaluation episode at the target F1.
 bool LearnerService::done(uint64_t env_steps) {
-  bool done = env_steps >= o_.step_budget;
+  bool done = report_.budget_spent =
+      env_steps >= o_.step_budget || (o_.update_budget > 0 && algorithm_->updates() >= o_.update_budget);
   if (eval_.reached(o_.target_f1)) done = report_.reached_target = true;
   return done;
 }
@@ -304,6 +338,7 @@ void LearnerService::train_step() {
   }
   replay_->sample(needs_.batch_size, rng_, batch_);
   window_.add(algorithm_->update(batch_));
+  publish_credit(Clock::now(), false);
   if (++since_publish_ >= static_cast<uint64_t>(o_.publish_every_updates)) {
     publish_weights();
     since_publish_ = 0;
@@ -314,10 +349,14 @@ void LearnerService::train_step() {
 // checkpoint_every_s once training has started (a failed one is logged; training goes on).
 void LearnerService::tick(uint64_t env_steps) {
   const auto now = Clock::now();
+  publish_credit(now, false);
   if (now - telemetry_time_ >= std::chrono::seconds(1)) publish_telemetry(env_steps, now);
   if (now - log_time_ >= std::chrono::seconds(10)) {
+    char ratio[96];
+    std::snprintf(ratio, sizeof ratio, ", %.3f updates per env step (target %.3f, %s)", achieved_ratio(),
+                  needs_.updates_per_step, collection_name(service_.collection));
     log_line(LogLevel::kInfo, who_,
-             "env steps " + std::to_string(env_steps) + ", updates " + std::to_string(algorithm_->updates()) +
+             "env steps " + std::to_string(env_steps) + ", updates " + std::to_string(algorithm_->updates()) + ratio +
                  ", weights v" + std::to_string(version_) + last_off_wire_);
     log_time_ = now;
   }
@@ -342,8 +381,12 @@ void LearnerService::publish_telemetry(uint64_t env_steps, Clock::time_point now
   t.eval_f1 = static_cast<float>(eval_.snapshot().last_eval_f1);
   t.policy_lag = lag_.take_mean();
   t.idle_fraction = training_started_ ? static_cast<float>(std::min(1.0, (blocked - blocked0_) / dt)) : 1.0f;
+  recent_idle_ = t.idle_fraction;
   t.dropped_samples = dropped();
   t.unix_s = unix_now();
+  t.updates_per_insert = static_cast<float>(achieved_ratio());
+  t.target_updates_per_insert = static_cast<float>(needs_.updates_per_step);
+  t.held = service_.collection == Collection::kHeld;
   (void)telemetry_pub_.write(t);
   report_progress(env_steps);
   blocked0_ = blocked;
@@ -373,6 +416,53 @@ void LearnerService::publish_weights() {
   current_version_ = version_;
   const Status st = weights_pub_.write(w);
   if (!st.ok()) log_line(LogLevel::kWarn, who_, "weights not published: " + st.message());
+}
+
+// The insert side of the ratio: the limit follows the updates; sent when it moved by a quarter of
+// the slack or 100 ms passed (so an actor waiting for it never waits on a lost sample for long).
+void LearnerService::publish_credit(Clock::time_point now, bool force) {
+  const int64_t limit = limiter_->insert_limit();
+  if (!force && limit - credit_limit_sent_ < std::max<int64_t>(1, limiter_->insert_slack() / 4) &&
+      now - credit_time_ < std::chrono::milliseconds(100))
+    return;
+  InsertCredit c;
+  c.job_id = o_.job_id;
+  c.learner_id = o_.learner_id;
+  c.inserts = static_cast<uint64_t>(limiter_->inserts());
+  c.insert_limit = static_cast<uint64_t>(limit);
+  c.updates = algorithm_->updates() - updates_at_start_;
+  c.updates_per_insert = static_cast<float>(needs_.updates_per_step);
+  c.achieved_updates_per_insert = static_cast<float>(achieved_ratio());
+  c.learner_idle = recent_idle_;
+  c.actors = active_actors(now);
+  c.held = service_.collection == Collection::kHeld;
+  c.unix_s = unix_now();
+  if (const Status st = credit_pub_.write(c); !st.ok())
+    drop_log_.log(LogLevel::kWarn, who_, "insert credit not published: " + st.message());
+  credit_limit_sent_ = limit;
+  credit_time_ = now;
+}
+
+// Actors heard from in the last 5 s (at least 1): the credit is shared among them.
+uint32_t LearnerService::active_actors(Clock::time_point now) {
+  std::lock_guard lock(actors_mu_);
+  uint32_t n = 0;
+  for (auto it = actor_seen_.begin(); it != actor_seen_.end();) {
+    if (now - it->second > std::chrono::seconds(5)) {
+      it = actor_seen_.erase(it);
+    } else {
+      ++n;
+      ++it;
+    }
+  }
+  return std::max<uint32_t>(1, n);
+}
+
+// Updates of this run per transition inserted after the warm-up (0 before the first update).
+double LearnerService::achieved_ratio() const {
+  const int64_t data = limiter_->inserts() - limiter_->min_size_to_sample();
+  const auto updates = static_cast<double>(algorithm_->updates() - updates_at_start_);
+  return data > 0 ? updates / static_cast<double>(data) : 0.0;
 }
 
 // To <dir>/<job>/v<version>.pnl and over DDS.
@@ -419,6 +509,12 @@ Result<LearnerReport> LearnerService::finish() {
   report_.updates = algorithm_->updates();
   report_.version = version_;
   report_.dropped = dropped();
+  report_.step_budget = o_.step_budget;
+  report_.update_budget = o_.update_budget;
+  report_.target_f1 = o_.target_f1;
+  report_.updates_per_insert = achieved_ratio();
+  report_.target_updates_per_insert = needs_.updates_per_step;
+  report_.collection = collection_name(service_.collection);
   const EvalTracker::Snapshot eval = eval_.snapshot();
   report_.last_eval_f1 = eval.last_eval_f1;
   report_.best_eval_f1 = eval.best_eval_f1;
@@ -431,6 +527,12 @@ Result<LearnerReport> LearnerService::finish() {
 }
 
 }  // namespace
+
+const char* run_outcome(const LearnerReport& r) {
+  if (r.reached_target) return "succeeded";
+  if (!r.budget_spent) return "stopped";
+  return r.target_f1 > 0 ? "below_target" : "budget_spent";
+}
 
 Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown) {
   LearnerService service(bus, options, shutdown);

@@ -24,6 +24,7 @@ struct LearnerOptions {
   uint64_t seed = 1;
   std::string checkpoint_dir;     // checkpoints go to <dir>/<job_id>/v<version>.pnl
   uint64_t step_budget = 100000;  // env steps (transitions trained on) before the job is done
+  uint64_t update_budget = 0;     // also done after this many updates (cumulative over resumes; 0: none)
   double target_f1 = 0;           // also done when an evaluation episode reaches this F1 (0: off)
   double checkpoint_every_s = 30;
   int publish_every_updates = 50;             // weights are also published once when training starts
@@ -52,10 +53,22 @@ struct LearnerReport {
   uint64_t dropped = 0;  // transitions refused: other clip, stale policy, invalid
   bool resumed = false;
   double best_eval_f1 = -1, last_eval_f1 = -1, last_return = 0;
-  double idle_fraction = 0;  // share of the time since the warm-up ended spent waiting for data
+  double idle_fraction = 0;              // share of the time since the warm-up ended spent waiting for data
+  double updates_per_insert = 0;         // achieved: this run's updates per transition after the warm-up
+  double target_updates_per_insert = 0;  // configured (droq.updates_per_step)
+  std::string collection;                // "held" or "unthrottled" (learner.collection)
   std::string checkpoint_path;
   bool reached_target = false;
+  bool budget_spent = false;  // stopped by the step or update budget (not by a signal or options.stop)
+  // The run's budgets and target, as given (LearnerOptions), so that every report states them.
+  uint64_t step_budget = 0, update_budget = 0;
+  double target_f1 = 0;
 };
+
+// What a finished run amounts to: "succeeded" (target reached), "below_target" (a budget spent
+// below a target > 0), "budget_spent" (no target: the budget was the goal), "stopped" (a signal or
+// options.stop before either).
+const char* run_outcome(const LearnerReport& r);
 
 // Runs until the step budget or target F1 is reached, or shutdown or options.stop() (then it writes
 // a checkpoint before returning; the report tells which by reached_target / env_steps).

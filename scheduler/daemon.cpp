@@ -80,12 +80,14 @@ class Daemon {
     if (Status st = add<ControlRequest>(topics::kControlRequests, subs_[1]); !st.ok()) return st;
     if (Status st = add<LeaseRequest>(topics::kLeaseRequests, subs_[2]); !st.ok()) return st;
     if (Status st = add<Heartbeat>(topics::kHeartbeats, subs_[3]); !st.ok()) return st;
+    if (Status st = follow_credits(); !st.ok()) return st;
     return add<JobResult>(topics::kJobResults, subs_[4]);
   }
 
   // Reverse teardown: subscriptions first (no more callbacks), then the threads, then publishers.
   void stop() {
     for (auto& s : subs_) s = Subscription();
+    credit_sub_ = Subscription();
     {
       std::lock_guard lock(mu_);
       stopping_ = true;
@@ -119,6 +121,49 @@ class Daemon {
     if (!sub.ok()) return sub.status();
     out = std::move(sub).value();
     return Status::success();
+  }
+
+  // Learners' InsertCredits, latest per job, for placing actors where data is needed. Kept apart
+  // from the request queue: they are frequent (about 10 a second per job) and need no Store.
+  Status follow_credits() {
+    auto sub = bus_.subscribe<InsertCredit>(topics::kCredit, [this](const InsertCredit& c) {
+      std::lock_guard lock(credits_mu_);
+      credits_[c.job_id] =
+          JobNeed{c.learner_idle, c.held, unix_now(), c.achieved_updates_per_insert, c.updates_per_insert};
+    });
+    if (!sub.ok()) return sub.status();
+    credit_sub_ = std::move(sub).value();
+    return Status::success();
+  }
+
+  // A running job's need for data, from its learner's latest InsertCredit (none heard in 5 s: unknown).
+  struct JobNeed {
+    float idle = 0;  // the learner's recent share of time waiting for data
+    bool held = false;
+    double unix_s = 0;
+    float achieved = 0, target = 0;  // updates per env step
+  };
+  std::map<std::string, JobRatio> ratios() {
+    std::lock_guard lock(credits_mu_);
+    std::map<std::string, JobRatio> out;
+    for (const auto& [job, n] : credits_) out[job] = JobRatio{n.achieved, n.target, n.held};
+    return out;
+  }
+  std::optional<JobNeed> need_of(const std::string& job_id, double now) {
+    std::lock_guard lock(credits_mu_);
+    auto it = credits_.find(job_id);
+    if (it == credits_.end() || now - it->second.unix_s > 5.0) return std::nullopt;
+    return it->second;
+  }
+  // Saturated: its learner holds its actors back and is busy, so another actor would only wait.
+  // Starving: its learner waits for data a quarter of the time or more.
+  bool saturated(const std::string& job_id, uint32_t actors, double now) {
+    auto n = need_of(job_id, now);
+    return actors >= 1 && n && n->held && n->idle < 0.05f;
+  }
+  bool starving(const std::string& job_id, uint32_t actors, double now) {
+    auto n = need_of(job_id, now);
+    return actors == 0 || (n && n->idle >= 0.25f);
   }
 
   // Cutting a submission's songs into clips takes tens of milliseconds for thousands of clips: it
@@ -284,20 +329,58 @@ class Daemon {
         revoke(worker, "", old, "job " + old + " is no longer running and no other job needs actors");
     }
     if (running->size() < 2) return;
-    // Even out: move the newest actor of the fullest job to the emptiest until they differ by <= 1.
+    move_to_data_need(*running, now);
+    // Even out: move the newest actor of the fullest job to the emptiest until they differ by <= 1,
+    // but never onto a saturated job nor off a starving one (that would undo move_to_data_need).
     for (int moves = 0; moves < static_cast<int>(actors_.size()); ++moves) {
-      std::map<std::string, std::vector<std::string>> by_job;  // running job -> its actors
-      for (const auto& j : *running) by_job[j];
-      for (const auto& [worker, slot] : actors_)
-        if (by_job.count(slot.job_id)) by_job[slot.job_id].push_back(worker);
+      auto by_job = actors_by_job(*running);
       auto [lo, hi] = std::minmax_element(
           by_job.begin(), by_job.end(), [](const auto& a, const auto& b) { return a.second.size() < b.second.size(); });
       if (hi->second.size() <= lo->second.size() + 1) break;
-      std::string newest = hi->second.front();
-      for (const auto& w : hi->second)
-        if (actors_[w].assigned_seq > actors_[newest].assigned_seq) newest = w;
-      send_actor_grant(newest, lo->first, "rebalance", now);
+      const auto lo_n = static_cast<uint32_t>(lo->second.size()), hi_n = static_cast<uint32_t>(hi->second.size());
+      if (saturated(lo->first, std::max<uint32_t>(1, lo_n), now) || (lo_n > 0 && starving(hi->first, hi_n, now))) break;
+      send_actor_grant(newest_of(hi->second), lo->first, "rebalance", now);
     }
+  }
+
+  // Running job -> its actors.
+  std::map<std::string, std::vector<std::string>> actors_by_job(const std::vector<std::string>& running) {
+    std::map<std::string, std::vector<std::string>> by_job;
+    for (const auto& j : running) by_job[j];
+    for (const auto& [worker, slot] : actors_)
+      if (by_job.count(slot.job_id)) by_job[slot.job_id].push_back(worker);
+    return by_job;
+  }
+
+  std::string newest_of(const std::vector<std::string>& workers) {
+    std::string newest = workers.front();
+    for (const auto& w : workers)
+      if (actors_[w].assigned_seq > actors_[newest].assigned_seq) newest = w;
+    return newest;
+  }
+
+  // Placement by the learners' credit: one actor a sweep moves from a saturated job with two or
+  // more actors (they wait for its learner) to the most starving job, at most every 5 s so that
+  // the learners' next credits show the effect before the next move.
+  void move_to_data_need(const std::vector<std::string>& running, double now) {
+    if (now - last_need_move_unix_s_ < 5.0) return;
+    auto by_job = actors_by_job(running);
+    std::string from, to;
+    float to_idle = -1;
+    for (const auto& [job, workers] : by_job) {
+      const auto n = static_cast<uint32_t>(workers.size());
+      if (n >= 2 && saturated(job, n, now) && (from.empty() || n > by_job[from].size())) from = job;
+      if (starving(job, n, now)) {
+        const auto need = need_of(job, now);
+        const float idle = n == 0 ? 2.0f : need ? need->idle : 0.0f;
+        if (idle > to_idle) to = job, to_idle = idle;
+      }
+    }
+    if (from.empty() || to.empty()) return;
+    const std::string w = newest_of(by_job[from]);
+    log_line(LogLevel::kInfo, kLog, "actor " + w + " moves from " + from + " (saturated) to " + to + " (needs data)");
+    send_actor_grant(w, to, "rebalance", now);
+    last_need_move_unix_s_ = now;
   }
 
   // Specialist jobs under lease (the ones actors can feed), in submission order.
@@ -318,10 +401,20 @@ class Daemon {
     for (const auto& j : running) count[j] = 0;
     for (const auto& [w, slot] : actors_)
       if (w != worker && count.count(slot.job_id)) ++count[slot.job_id];
+    // Jobs that need data first (an actor placed on a saturated job would only wait), then the
+    // fewest actors, then the hungrier learner; submission order breaks ties (older jobs first).
     std::string best;
-    for (const auto& j : running) {  // submission order breaks ties: older jobs first
+    bool best_saturated = false;
+    float best_idle = 0;
+    for (const auto& j : running) {
       if (options_.max_actors_per_job > 0 && count[j] >= options_.max_actors_per_job) continue;
-      if (best.empty() || count[j] < count[best]) best = j;
+      const bool sat = saturated(j, count[j], now);
+      const auto n = need_of(j, now);
+      const float idle = n ? n->idle : 0.0f;
+      const bool better =
+          best.empty() || (!sat && best_saturated) ||
+          (sat == best_saturated && (count[j] < count[best] || (count[j] == count[best] && idle > best_idle)));
+      if (better) best = j, best_saturated = sat, best_idle = idle;
     }
     if (best.empty()) return false;
     if (!why.empty()) log_line(LogLevel::kInfo, kLog, "actor " + worker + " moves to " + best + " (" + why + ")");
@@ -415,7 +508,7 @@ class Daemon {
     r.request_id = c.request_id;
     Status st;
     if (c.verb == "status") {
-      auto body = status_json(*store_, c.target, fleet());
+      auto body = status_json(*store_, c.target, fleet(), ratios());
       if (body.ok())
         r.body_json = std::move(body).value();
       else
@@ -569,6 +662,7 @@ class Daemon {
         t.succeeded += q.succeeded;
         t.failed += q.failed;
         t.cancelled += q.cancelled;
+        t.below_target += q.below_target;
       }
     }
     t.workers = static_cast<uint32_t>(members_.size());
@@ -593,6 +687,10 @@ class Daemon {
   Publisher<LeaseRevocation> revocations_;
   Publisher<SchedulerTelemetry> telemetry_;
   Subscription subs_[5];
+  Subscription credit_sub_;
+  std::mutex credits_mu_;
+  std::map<std::string, JobNeed> credits_;  // guarded by credits_mu_
+  double last_need_move_unix_s_ = 0;        // worker thread
   std::thread worker_;
   std::mutex mu_;
   std::condition_variable cv_;
@@ -635,7 +733,8 @@ std::string job_config(const JobRecord& job) {
       {{std::string(kJobTargetF1Key), f1}, {std::string(kJobStepBudgetKey), std::to_string(job.step_budget)}});
 }
 
-Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet) {
+Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet,
+                                const std::map<std::string, JobRatio>& ratios) {
   auto counts = store.queue_counts();
   if (!counts.ok()) return counts.status();
   std::vector<QueueCounts> queues;
@@ -648,8 +747,8 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
   std::string out = "{\"queues\":[";
   std::string text;
   char line[512];
-  std::snprintf(line, sizeof line, "%-20s %8s %7s %7s %9s %7s %9s\n", "QUEUE", "PRIORITY", "QUEUED", "LEASED",
-                "SUCCEEDED", "FAILED", "CANCELLED");
+  std::snprintf(line, sizeof line, "%-20s %8s %7s %7s %9s %12s %7s %9s\n", "QUEUE", "PRIORITY", "QUEUED", "LEASED",
+                "SUCCEEDED", "BELOW_TARGET", "FAILED", "CANCELLED");
   text += line;
   for (size_t i = 0; i < queues.size(); ++i) {
     const auto& q = queues[i];
@@ -657,14 +756,15 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
            ",\"request_id\":" + json_quote(q.request_id) + ",\"client\":" + json_quote(q.client) +
            ",\"priority\":" + std::to_string(q.priority) + ",\"counts\":{\"queued\":" + std::to_string(q.queued) +
            ",\"leased\":" + std::to_string(q.leased) + ",\"succeeded\":" + std::to_string(q.succeeded) +
-           ",\"failed\":" + std::to_string(q.failed) + ",\"cancelled\":" + std::to_string(q.cancelled) + "}}";
-    std::snprintf(line, sizeof line, "%-20s %8d %7u %7u %9u %7u %9u\n", q.queue_id.c_str(), q.priority, q.queued,
-                  q.leased, q.succeeded, q.failed, q.cancelled);
+           ",\"below_target\":" + std::to_string(q.below_target) + ",\"failed\":" + std::to_string(q.failed) +
+           ",\"cancelled\":" + std::to_string(q.cancelled) + "}}";
+    std::snprintf(line, sizeof line, "%-20s %8d %7u %7u %9u %12u %7u %9u\n", q.queue_id.c_str(), q.priority, q.queued,
+                  q.leased, q.succeeded, q.below_target, q.failed, q.cancelled);
     text += line;
   }
   out += "],\"jobs\":[";
-  std::snprintf(line, sizeof line, "\n%-24s %-10s %-9s %8s %6s %6s %10s %6s  %s\n", "JOB", "KIND", "STATE", "ATTEMPTS",
-                "CKPT", "F1", "ENV_STEPS", "ACTORS", "WORKER / LAST ERROR");
+  std::snprintf(line, sizeof line, "\n%-24s %-10s %-12s %8s %6s %6s %10s %6s %11s  %s\n", "JOB", "KIND", "STATE",
+                "ATTEMPTS", "CKPT", "F1", "ENV_STEPS", "ACTORS", "UPD/STEP", "WORKER / LAST ERROR");
   text += line;
   std::map<std::string, uint32_t> actors;  // job -> actors feeding it
   for (const auto& m : fleet)
@@ -673,21 +773,33 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
   for (size_t i = 0; i < jobs->size(); ++i) {
     const auto& j = (*jobs)[i];
     const uint32_t n_actors = actors.count(j.job_id) ? actors[j.job_id] : 0;
+    // The live ratio of a running job (achieved/target, "*" unthrottled), from its learner's credit.
+    std::string ratio_json, ratio_text = "-";
+    if (auto r = ratios.find(j.job_id); r != ratios.end() && j.state == kLeased) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, ",\"updates_per_env_step\":%.4f,\"target_updates_per_env_step\":%.4f",
+                    static_cast<double>(r->second.achieved), static_cast<double>(r->second.target));
+      ratio_json = buf;
+      std::snprintf(buf, sizeof buf, "%.2f/%.2f%s", static_cast<double>(r->second.achieved),
+                    static_cast<double>(r->second.target), r->second.held ? "" : "*");
+      ratio_text = buf;
+    }
     out += (i ? "," : "") + std::string("{\"job_id\":") + json_quote(j.job_id) +
            ",\"queue_id\":" + json_quote(j.queue_id) + ",\"kind\":" + json_quote(kind_name(j.kind)) +
            ",\"state\":" + json_quote(j.state) + ",\"song_id\":" + json_quote(j.song_id) +
            ",\"clip_index\":" + std::to_string(j.clip_index) + ",\"attempts\":" + std::to_string(j.attempts) +
            ",\"checkpoint_version\":" + std::to_string(j.checkpoint_version) +
            ",\"best_f1\":" + std::to_string(j.best_f1) + ",\"env_steps\":" + std::to_string(j.env_steps) +
-           ",\"actors\":" + std::to_string(n_actors) + ",\"leases\":" + std::to_string(j.leases) +
+           ",\"actors\":" + std::to_string(n_actors) + ",\"leases\":" + std::to_string(j.leases) + ratio_json +
            ",\"expirations\":" + std::to_string(j.expirations) + ",\"worker\":" + json_quote(j.worker_id) +
            ",\"last_error\":" + json_quote(j.last_error) + ",\"errors\":[";
     for (size_t e = 0; e < j.errors.size(); ++e) out += (e ? "," : "") + json_quote(j.errors[e]);
     out += "]}";
     const std::string who = j.worker_id.empty() ? j.last_error : j.worker_id;
-    std::snprintf(line, sizeof line, "%-24s %-10s %-9s %8u %6llu %6.3f %10llu %6u  %s\n", j.job_id.c_str(),
+    std::snprintf(line, sizeof line, "%-24s %-10s %-12s %8u %6llu %6.3f %10llu %6u %11s  %s\n", j.job_id.c_str(),
                   kind_name(j.kind), j.state.c_str(), j.attempts, static_cast<unsigned long long>(j.checkpoint_version),
-                  static_cast<double>(j.best_f1), static_cast<unsigned long long>(j.env_steps), n_actors, who.c_str());
+                  static_cast<double>(j.best_f1), static_cast<unsigned long long>(j.env_steps), n_actors,
+                  ratio_text.c_str(), who.c_str());
     text += line;
   }
   out += "],\"fleet\":[";

@@ -44,6 +44,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -87,7 +88,13 @@ Status run_scheduler(Bus& bus, const SchedulerOptions& options, ShutdownSignal& 
 // The status body the daemon sends for verb "status" (exposed for tests and tools): JSON with
 // "queues" (id, request_id, client, priority, counts by state), "jobs" (with the actors feeding
 // each), "fleet" (workers heard from) and "text" (a human table).
-Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet = {});
+// A running job's update-to-data ratio, from its learner's latest InsertCredit.
+struct JobRatio {
+  float achieved = 0, target = 0;
+  bool held = false;
+};
+Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet = {},
+                                const std::map<std::string, JobRatio>& ratios = {});
 
 // The LeaseGrant::config lines of a job (its target F1 and step budget).
 std::string job_config(const JobRecord& job);

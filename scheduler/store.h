@@ -46,7 +46,7 @@
 namespace pianola::scheduler {
 
 // The schema version this binary creates and migrates to (see the migration list in store.cpp).
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 // Job states as stored (the `state` column and JobRecord::state).
 inline constexpr const char* kQueued = "queued";
@@ -54,6 +54,9 @@ inline constexpr const char* kLeased = "leased";
 inline constexpr const char* kSucceeded = "succeeded";
 inline constexpr const char* kFailed = "failed";
 inline constexpr const char* kCancelled = "cancelled";
+// Finished without succeeding: the budget is spent below the target F1 (JobOutcome::kBelowTarget).
+// Its checkpoint is kept; retry() queues it again with a fresh budget on top of what it spent.
+inline constexpr const char* kBelowTarget = "below_target";
 
 // SQLite's `PRAGMA synchronous` in WAL mode (see the durability note above).
 enum class Synchronous { kNormal, kFull };
@@ -75,7 +78,7 @@ struct JobRecord {
   uint32_t clip_index = 0;
   uint32_t clip_start_step = 0;     // control steps into the song
   uint32_t clip_num_steps = 0;      // <= 550
-  std::string state;                // kQueued, kLeased, kSucceeded, kFailed or kCancelled
+  std::string state;                // kQueued, kLeased, kSucceeded, kBelowTarget, kFailed or kCancelled
   std::string depends_on;           // job id that must succeed first; empty for none
   uint32_t attempts = 0;            // failures reported by finish() since the last retry()
   uint32_t expirations = 0;         // leases that expired (do not count as attempts)
@@ -145,7 +148,7 @@ struct QueueCounts {
   std::string request_id;
   std::string client;
   int32_t priority = 0;
-  uint32_t queued = 0, leased = 0, succeeded = 0, failed = 0, cancelled = 0;
+  uint32_t queued = 0, leased = 0, succeeded = 0, failed = 0, cancelled = 0, below_target = 0;
 };
 
 class Store {
@@ -223,7 +226,9 @@ class Store {
   // Ends a held lease. kSucceeded: the job succeeded. kFailed: attempts + 1 and the reason kept; the
   // job is queued again (resuming its checkpoint) or, at max_attempts, failed. kCancelled: the job
   // is cancelled. kReleased: the worker gave it back unfinished; it is queued again (resuming its
-  // checkpoint) with no attempt counted. kNotFound when the lease is not held.
+  // checkpoint) with no attempt counted. kBelowTarget: the budget was spent below the target F1;
+  // the job ends in kBelowTarget (not succeeded; its dependents stay blocked). kNotFound when the
+  // lease is not held.
   Status finish(const std::string& lease_id, JobOutcome outcome, const std::string& reason);
 
   // Puts every lease that expired at or before now_unix_s back in the queue (keeping its
@@ -243,8 +248,9 @@ class Store {
   // lease is no longer held. kNotFound for an unknown id, kInvalidArgument for a finished job.
   Status cancel(const std::string& queue_or_job_id);
 
-  // Puts a failed or cancelled job (or all of them in a queue) back in the queue with attempts reset
-  // to 0 (errors are kept). kNotFound for an unknown id, kInvalidArgument for a job in another state.
+  // Puts a failed, cancelled or below-target job (or all of them in a queue) back in the queue with
+  // attempts reset to 0 (errors are kept); a below-target job's step budget becomes its env steps
+  // plus its queue's step budget. kNotFound for an unknown id, kInvalidArgument for a job in another state.
   Status retry(const std::string& queue_or_job_id);
 
   // All jobs, or those of one queue, in submission order.

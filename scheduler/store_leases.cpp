@@ -131,6 +131,9 @@ std::optional<Ending> ending_of(JobOutcome outcome, const Held& held, const std:
   } else if (outcome == JobOutcome::kCancelled) {
     e.state = kCancelled;
     if (!reason.empty()) e.error = "cancelled by the worker (lease " + lease_id + "): " + reason;
+  } else if (outcome == JobOutcome::kBelowTarget) {
+    e.state = kBelowTarget;  // finished; the checkpoint is kept (retry() gives it another budget)
+    if (!reason.empty()) e.error = "below target (lease " + lease_id + "): " + reason;
   } else if (outcome == JobOutcome::kReleased) {
     e.state = kQueued;  // given back unfinished: no attempt counted, the checkpoint is kept
   } else if (outcome != JobOutcome::kSucceeded) {

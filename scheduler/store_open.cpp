@@ -23,7 +23,8 @@ Status connect(Conn& conn, const std::string& path, const StoreOptions& options)
   return {};
 }
 
-// WAL journal, synchronous as asked, foreign keys on.
+// WAL journal, synchronous as asked. Foreign keys are turned on after the migrations (a migration
+// that rebuilds a table needs them off; SQLite ignores the pragma inside a transaction).
 Status set_pragmas(Conn& conn, const std::string& path, const StoreOptions& options) {
   // journal_mode is the first statement that reads the file: a non-database fails here.
   {
@@ -40,7 +41,19 @@ Status set_pragmas(Conn& conn, const std::string& path, const StoreOptions& opti
   PIANOLA_RETURN_IF_ERROR(
       conn.exec(options.synchronous == Synchronous::kFull ? "PRAGMA synchronous = FULL" : "PRAGMA synchronous = NORMAL",
                 "setting synchronous"));
-  return conn.exec("PRAGMA foreign_keys = ON", "enabling foreign keys");
+  return Status::success();
+}
+
+// Fails naming the first row whose reference does not resolve (after a migration).
+Status check_foreign_keys(Conn& conn, const std::string& path) {
+  auto s = conn.prepare("PRAGMA foreign_key_check", "checking foreign keys");
+  if (!s.ok()) return s.status();
+  Query q(conn, *s, "checking foreign keys");
+  auto row = q.step();
+  if (!row.ok()) return row.status();
+  if (!*row) return Status::success();
+  return corrupt("scheduler store " + path + ": table " + q.text(0) + " row " + std::to_string(q.i64(1)) +
+                 " refers to a missing row of " + q.text(2) + " after migrating; restore the database from a backup");
 }
 
 // The version recorded in schema_version (0 for a new database), inside the migration's transaction.
@@ -84,6 +97,7 @@ Result<int> migrate(Conn& conn, const std::string& path) {
     PIANOLA_RETURN_IF_ERROR(apply(conn, m));
     version = m.version;
   }
+  if (version != *stored) PIANOLA_RETURN_IF_ERROR(check_foreign_keys(conn, path));
   PIANOLA_RETURN_IF_ERROR(tx.commit("migrating the schema"));
   return version;
 }
@@ -107,6 +121,7 @@ Result<std::unique_ptr<Store>> Store::open(const std::string& path, const StoreO
   PIANOLA_RETURN_IF_ERROR(set_pragmas(impl, path, options));
   auto version = migrate(impl, path);
   if (!version.ok()) return version.status();
+  PIANOLA_RETURN_IF_ERROR(impl.exec("PRAGMA foreign_keys = ON", "enabling foreign keys"));
   store->schema_version_ = *version;
   return store;
 }

@@ -51,7 +51,7 @@ Result<std::vector<QueueCounts>> Store::queue_counts() {
 SELECT q.queue_id, q.request_id, q.client, q.priority,
        COUNT(CASE WHEN j.state = 'queued' THEN 1 END), COUNT(CASE WHEN j.state = 'leased' THEN 1 END),
        COUNT(CASE WHEN j.state = 'succeeded' THEN 1 END), COUNT(CASE WHEN j.state = 'failed' THEN 1 END),
-       COUNT(CASE WHEN j.state = 'cancelled' THEN 1 END)
+       COUNT(CASE WHEN j.state = 'cancelled' THEN 1 END), COUNT(CASE WHEN j.state = 'below_target' THEN 1 END)
 FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id WHERE q.staged = 0 GROUP BY q.seq ORDER BY q.seq)sql";
   auto st = impl_->prepare(kSql, "queue_counts");
   if (!st.ok()) return st.status();
@@ -61,7 +61,8 @@ FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id WHERE q.staged = 0 GRO
     auto row = q.step();
     if (!row.ok()) return row.status();
     if (!*row) return out;
-    out.push_back({q.text(0), q.text(1), q.text(2), q.i32(3), q.u32(4), q.u32(5), q.u32(6), q.u32(7), q.u32(8)});
+    out.push_back(
+        {q.text(0), q.text(1), q.text(2), q.i32(3), q.u32(4), q.u32(5), q.u32(6), q.u32(7), q.u32(8), q.u32(9)});
   }
 }
 

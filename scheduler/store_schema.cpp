@@ -90,6 +90,44 @@ CREATE INDEX job_errors_by_job ON job_errors(job_id, seq);
     {2, R"sql(
 ALTER TABLE queues ADD COLUMN staged INTEGER NOT NULL DEFAULT 0;
 )sql"},
+    // 3: a job can end below its target F1 (state 'below_target'). SQLite cannot change a CHECK
+    // constraint in place, so the table is rebuilt (foreign keys are off while migrations run and
+    // checked before they commit).
+    {3, R"sql(
+CREATE TABLE jobs_v3 (
+  seq INTEGER PRIMARY KEY,
+  job_id TEXT NOT NULL UNIQUE,
+  queue_id TEXT NOT NULL REFERENCES queues(queue_id),
+  kind INTEGER NOT NULL,
+  priority INTEGER NOT NULL,
+  song_id TEXT NOT NULL,
+  clip_index INTEGER NOT NULL,
+  clip_start_step INTEGER NOT NULL,
+  clip_num_steps INTEGER NOT NULL,
+  state TEXT NOT NULL CHECK (state IN ('queued', 'leased', 'succeeded', 'below_target', 'failed', 'cancelled')),
+  depends_on TEXT REFERENCES jobs(job_id),
+  attempts INTEGER NOT NULL DEFAULT 0,
+  expirations INTEGER NOT NULL DEFAULT 0,
+  last_error TEXT NOT NULL DEFAULT '',
+  checkpoint_version INTEGER NOT NULL DEFAULT 0,
+  best_f1 REAL NOT NULL DEFAULT 0,
+  env_steps INTEGER NOT NULL DEFAULT 0,
+  lease_id TEXT UNIQUE,
+  worker_id TEXT NOT NULL DEFAULT '',
+  lease_expires_unix_s REAL NOT NULL DEFAULT 0,
+  leases INTEGER NOT NULL DEFAULT 0,
+  target_f1 REAL NOT NULL,
+  step_budget INTEGER NOT NULL,
+  FOREIGN KEY (queue_id, song_id, clip_index) REFERENCES clips(queue_id, song_id, clip_index),
+  CHECK ((state = 'leased') = (lease_id IS NOT NULL))
+);
+INSERT INTO jobs_v3 SELECT * FROM jobs;
+DROP TABLE jobs;
+ALTER TABLE jobs_v3 RENAME TO jobs;
+CREATE INDEX jobs_runnable ON jobs(queue_id, state, priority DESC, seq);
+CREATE INDEX jobs_by_expiry ON jobs(lease_expires_unix_s) WHERE state = 'leased';
+CREATE INDEX jobs_by_dependency ON jobs(depends_on) WHERE depends_on IS NOT NULL;
+)sql"},
 };
 static_assert(std::size(kMigrations) == kSchemaVersion, "one migration per schema version");
 

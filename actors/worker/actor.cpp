@@ -1,5 +1,7 @@
 #include "actors/worker/actor.h"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdlib>
@@ -36,6 +38,17 @@ struct PolicySlot {
   bool fresh = false;
 };
 
+// The latest InsertCredit of the job (the learner's insert limit), written by the DDS callback,
+// read by the stepping thread. sent_at is the actor's own sent count when it arrived: what this
+// actor sent since then is not in `inserts` yet.
+struct CreditSlot {
+  std::mutex mu;
+  std::condition_variable cv;
+  bool have = false;
+  InsertCredit credit;
+  uint64_t sent_at = 0;
+};
+
 // The job's warm-up: exploration actions stay uniform until the learner has consumed this many env
 // steps (the learner's droq.warmup_steps; 5000 when the job's config does not say). The bounds are
 // the droq table's (learner/droq_config.cpp), which actors, a floor below, cannot include.
@@ -61,6 +74,9 @@ class Actor {
   Status build_task();
   Status follow_weights();
   void on_weights(const PolicyWeights& w);
+  Status follow_credit();
+  bool credit_allows_locked() const;
+  void hold_for_credit();
   Status open_publishers();
   void take_fresh();
   bool wait_for_learner();
@@ -91,7 +107,9 @@ class Actor {
 
   // The policy: the slot the weights callback fills, and the stepping thread's copy of it.
   PolicySlot slot_;
-  LogRateLimiter bad_weights_log_;
+  CreditSlot credit_;
+  std::atomic<uint64_t> sent_{0};  // transitions published (read by the credit callback)
+  LogRateLimiter bad_weights_log_, held_log_;
   std::shared_ptr<policy::Policy> current_;
   uint64_t version_ = 0, policy_env_steps_ = 0;
 
@@ -105,10 +123,10 @@ class Actor {
   // The current telemetry window.
   Clock::time_point tel_time_;
   uint64_t tel_steps_ = 0, inferences_ = 0;
-  double inference_s_ = 0;
+  double inference_s_ = 0, credit_wait_s_ = 0;
 
   // Last, so that they are destroyed first: their callbacks write the state above.
-  Subscription job_sub_, weights_sub_;
+  Subscription job_sub_, weights_sub_, credit_sub_;
 };
 
 Status Actor::run() {
@@ -117,6 +135,7 @@ Status Actor::run() {
   if (!*joined) return Status::success();  // stopped before the job was announced
   PIANOLA_RETURN_IF_ERROR(build_task());
   PIANOLA_RETURN_IF_ERROR(follow_weights());
+  PIANOLA_RETURN_IF_ERROR(follow_credit());
   PIANOLA_RETURN_IF_ERROR(open_publishers());
   log_line(LogLevel::kInfo, who_,
            "job " + spec_.job_id + ": song " + spec_.song_spec.title + " clip " +
@@ -217,6 +236,59 @@ void Actor::on_weights(const PolicyWeights& w) {
   slot_.cv.notify_all();
 }
 
+// Subscribes to pianola/credit for this job.
+Status Actor::follow_credit() {
+  SubscribeOptions<InsertCredit> opts;
+  opts.want = [this](const InsertCredit& c) { return c.job_id == o_.job_id; };
+  auto sub = bus_.subscribe<InsertCredit>(
+      topics::kCredit,
+      [this](const InsertCredit& c) {
+        std::lock_guard lock(credit_.mu);
+        credit_.credit = c;
+        credit_.sent_at = sent_.load();
+        credit_.have = true;
+        credit_.cv.notify_all();
+      },
+      opts);
+  if (!sub.ok()) return sub.status();
+  credit_sub_ = std::move(sub).value();
+  return Status::success();
+}
+
+// Whether one more transition fits this actor's share of the learner's credit: the room left,
+// (insert_limit - inserts), split among the job's active actors, less what this actor sent or
+// holds since the credit was written. No credit yet, or an unthrottled job: always. Under credit_.mu.
+bool Actor::credit_allows_locked() const {
+  const InsertCredit& c = credit_.credit;
+  if (!credit_.have || !c.held) return true;
+  if (c.insert_limit <= c.inserts) return false;
+  const uint64_t share = std::max<uint64_t>(1, (c.insert_limit - c.inserts) / std::max<uint32_t>(1, c.actors));
+  return sent_.load() + pending_ - credit_.sent_at < share;
+}
+
+// Holds the stepping thread while the learner's credit is used up (exploration steps only). The
+// batch in hand is sent first: the learner needs it to make progress.
+void Actor::hold_for_credit() {
+  {
+    std::lock_guard lock(credit_.mu);
+    if (credit_allows_locked()) return;
+  }
+  send_batch();
+  held_log_.log(LogLevel::kInfo, who_, "held back: the learner of " + spec_.job_id + " has enough data for now");
+  auto t = Clock::now();
+  bool allowed = false;
+  while (!allowed && !stopping()) {
+    {
+      std::unique_lock lock(credit_.mu);
+      allowed = credit_.cv.wait_for(lock, std::chrono::milliseconds(100), [&] { return credit_allows_locked(); });
+    }
+    const auto now = Clock::now();
+    credit_wait_s_ += std::chrono::duration<double>(now - t).count();
+    t = now;
+    publish_telemetry_if_due();
+  }
+}
+
 Status Actor::open_publishers() {
   if (o_.batch_steps < 1 || o_.batch_steps > kMaxTransitionBatch)
     return invalid_argument("batch_steps must be 1.." + std::to_string(kMaxTransitionBatch) + ", got " +
@@ -288,6 +360,7 @@ bool Actor::play_episode() {
 // Newer weights take over at this step. Uniform during the job's warm-up, the policy's mean in
 // evaluation episodes, a policy sample otherwise.
 void Actor::choose_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action, bool eval) {
+  if (!eval) hold_for_credit();
   take_fresh();
   if (!eval && static_cast<int64_t>(policy_env_steps_) < warmup_) {
     rollout::uniform_action(rng, action);
@@ -334,6 +407,7 @@ void Actor::add_transition(const rollout::StepView& step, uint64_t episode) {
 void Actor::send_batch() {
   if (pending_ == 0) return;
   batch_.transitions.resize(pending_);
+  sent_ += pending_;  // before the write: a credit that counts these must not find them unsent
   const Status st = tr_pub_.write(batch_);
   if (!st.ok()) log_line(LogLevel::kWarn, who_, std::to_string(pending_) + " transitions not sent: " + st.message());
   pending_ = 0;
@@ -353,11 +427,13 @@ void Actor::publish_telemetry_if_due() {
   tel.inference_ms = inferences_ ? static_cast<float>(1e3 * inference_s_ / static_cast<double>(inferences_)) : 0.0f;
   tel.episodes = episodes_;
   tel.unix_s = unix_now();
+  tel.credit_wait_fraction = static_cast<float>(std::min(1.0, credit_wait_s_ / dt));
   (void)tel_pub_.write(tel);
   tel_time_ = Clock::now();
   tel_steps_ = 0;
   inference_s_ = 0;
   inferences_ = 0;
+  credit_wait_s_ = 0;
 }
 
 void Actor::publish_episode(const rollout::EpisodeResult& r, uint64_t episode, bool eval, uint64_t start_version,

@@ -37,6 +37,7 @@ std::vector<FlagSpec> job_flags(const std::vector<FlagSpec>& extra) {
   for (const FlagSpec& f : std::vector<FlagSpec>{
            {"out", true, "checkpoint directory"},
            {"steps", true, "env-step budget (default 100000)"},
+           {"updates", true, "update budget: also stop after this many updates (default 0: none)"},
            {"job", true, "job id (default: song title, song id and clip)"},
            {"target-f1", true, "also stop once an evaluation episode reaches this F1"},
            {"seed", true, "run seed (default 1)"},

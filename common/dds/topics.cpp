@@ -39,6 +39,8 @@ constexpr std::array kTopics = {
               "actor -> monitor: steps/s, inference time, policy version"},
     TopicSpec{topics::kSchedulerTelemetry, TypeId::kSchedulerTelemetry, P::kTelemetry,
               "scheduler -> monitor: jobs by state, fleet size, grants, recent failures"},
+    TopicSpec{topics::kCredit, TypeId::kInsertCredit, P::kWeights,
+              "learner -> actors, scheduler: transitions the job accepts now (the insert side of the ratio)"},
 };
 }  // namespace
 

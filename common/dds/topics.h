@@ -39,6 +39,7 @@ inline constexpr std::string_view kControlReplies = "pianola/control/replies";
 inline constexpr std::string_view kLearnerTelemetry = "pianola/telemetry/learner";
 inline constexpr std::string_view kActorTelemetry = "pianola/telemetry/actor";
 inline constexpr std::string_view kSchedulerTelemetry = "pianola/telemetry/scheduler";
+inline constexpr std::string_view kCredit = "pianola/credit";
 }  // namespace topics
 
 // All topics, in a stable order.

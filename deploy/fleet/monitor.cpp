@@ -123,6 +123,14 @@ double MonitorModel::job_steps_per_s(const std::string& job, double now) const {
   return s;
 }
 
+double MonitorModel::job_held(const std::string& job, double now) const {
+  double s = 0;
+  int n = 0;
+  for (const auto& [id, a] : actors_)
+    if (a.last.job_id == job && now - a.seen < kStaleS) s += a.last.credit_wait_fraction, ++n;
+  return n ? s / n : 0.0;
+}
+
 uint32_t MonitorModel::job_actors(const std::string& job, double now) const {
   uint32_t n = 0;
   for (const auto& [id, a] : actors_)
@@ -167,18 +175,20 @@ std::string MonitorModel::render(const MonitorView& view, double now) {
   if (scheduler_ && now - scheduler_seen_ < kStaleS) {
     const auto& s = *scheduler_;
     std::snprintf(line, sizeof line,
-                  "scheduler %s: %u queue(s), jobs %u queued, %u running, %u succeeded, %u failed, %u cancelled | "
-                  "%u workers, %u actors placed | %llu grants, %llu expired\n",
-                  s.scheduler_id.c_str(), s.queues, s.queued, s.leased, s.succeeded, s.failed, s.cancelled, s.workers,
-                  s.actors, static_cast<unsigned long long>(s.grants), static_cast<unsigned long long>(s.expirations));
+                  "scheduler %s: %u queue(s), jobs %u queued, %u running, %u succeeded, %u below target, %u failed, "
+                  "%u cancelled | %u workers, %u actors placed | %llu grants, %llu expired\n",
+                  s.scheduler_id.c_str(), s.queues, s.queued, s.leased, s.succeeded, s.below_target, s.failed,
+                  s.cancelled, s.workers, s.actors, static_cast<unsigned long long>(s.grants),
+                  static_cast<unsigned long long>(s.expirations));
   } else {
     std::snprintf(line, sizeof line, "scheduler: %s\n",
                   scheduler_ ? "not heard from for a while (stale)" : "none heard from (jobs run without one?)");
   }
   out += line;
   // Jobs.
-  std::snprintf(line, sizeof line, "\n%-22s %-8s %9s %7s %8s %6s %6s %5s %7s %6s  %-20s %-20s\n", "JOB", "STATE",
-                "ENV_STEPS", "UPD/S", "REPLAY", "ACTORS", "STEP/S", "LAG", "IDLE", "EVALF1", "F1 (eval)", "RETURN");
+  std::snprintf(line, sizeof line, "\n%-22s %-8s %9s %7s %13s %8s %6s %6s %5s %5s %7s %6s  %-20s %-20s\n", "JOB",
+                "STATE", "ENV_STEPS", "UPD/S", "UPD/STEP", "REPLAY", "ACTORS", "STEP/S", "HELD", "LAG", "IDLE",
+                "EVALF1", "F1 (eval)", "RETURN");
   out += line;
   const auto ids = sorted_jobs(view.sort, now);
   for (const auto& id : ids) {
@@ -187,11 +197,15 @@ std::string MonitorModel::render(const MonitorView& view, double now) {
     const bool live = j.learner && now - j.learner_seen < kStaleS;
     const LearnerTelemetry l = j.learner.value_or(LearnerTelemetry{});
     const std::string f1_series = sparkline(j.eval_f1.empty() ? j.f1 : j.eval_f1, 0.0f, 1.0f);
-    std::snprintf(line, sizeof line, "%-22s %-8s %9llu %7.1f %8llu %6u %6.0f %5.1f %6.0f%% %6s  %-20s %-20s\n",
+    // UPD/STEP: achieved/target, "*" when unthrottled; HELD: the actors' mean share held back.
+    const std::string ratio = fmt("%.2f", l.updates_per_insert) + "/" + fmt("%.2f", l.target_updates_per_insert) +
+                              (l.held || !j.learner ? "" : "*");
+    std::snprintf(line, sizeof line,
+                  "%-22s %-8s %9llu %7.1f %13s %8llu %6u %6.0f %4.0f%% %5.1f %6.0f%% %6s  %-20s %-20s\n",
                   cut(id, 22).c_str(), live ? "training" : (j.learner ? "stale" : "no-lrnr"),
-                  static_cast<unsigned long long>(l.env_steps), l.updates_per_s,
+                  static_cast<unsigned long long>(l.env_steps), l.updates_per_s, ratio.c_str(),
                   static_cast<unsigned long long>(l.replay_size), job_actors(id, now), job_steps_per_s(id, now),
-                  l.policy_lag, 100.0 * l.idle_fraction,
+                  100.0 * job_held(id, now), l.policy_lag, 100.0 * l.idle_fraction,
                   j.eval_f1.empty() ? "-" : fmt("%.3f", j.eval_f1.back()).c_str(), f1_series.c_str(),
                   sparkline(j.returns).c_str());
     out += line;
@@ -206,9 +220,10 @@ std::string MonitorModel::render(const MonitorView& view, double now) {
     ++n.first;
     n.second += a.last.steps_per_s;
     if (!view.focus.empty() && a.last.job_id != view.focus) continue;
-    std::snprintf(line, sizeof line, "  %-30s %-16s %-22s v%-7llu %7.0f steps/s %7.3f ms/inference\n",
+    std::snprintf(line, sizeof line, "  %-30s %-16s %-22s v%-7llu %7.0f steps/s %7.3f ms/inference %3.0f%% held\n",
                   cut(aid, 30).c_str(), cut(a.last.host, 16).c_str(), cut(a.last.job_id, 22).c_str(),
-                  static_cast<unsigned long long>(a.last.policy_version), a.last.steps_per_s, a.last.inference_ms);
+                  static_cast<unsigned long long>(a.last.policy_version), a.last.steps_per_s, a.last.inference_ms,
+                  100.0 * a.last.credit_wait_fraction);
     actor_lines += line;
   }
   if (!view.focus.empty() || actors_.size() <= 16) out += "\nACTORS\n" + actor_lines;
@@ -248,7 +263,8 @@ std::string MonitorModel::json(double now) {
            ",\"learner\":" + (j.learner ? to_json(*j.learner) : std::string("null")) +
            ",\"learner_age_s\":" + (j.learner ? fmt("%.1f", now - j.learner_seen) : std::string("null")) +
            ",\"actors\":" + std::to_string(job_actors(id, now)) +
-           ",\"steps_per_s\":" + fmt("%.1f", job_steps_per_s(id, now)) + ",\"episodes\":" + std::to_string(j.episodes) +
+           ",\"steps_per_s\":" + fmt("%.1f", job_steps_per_s(id, now)) +
+           ",\"actors_held\":" + fmt("%.3f", job_held(id, now)) + ",\"episodes\":" + std::to_string(j.episodes) +
            ",\"eval_episodes\":" + std::to_string(j.eval_episodes) + ",\"eval_f1\":" + json_floats(j.eval_f1) +
            ",\"f1\":" + json_floats(j.f1) + ",\"returns\":" + json_floats(j.returns) + "}";
     first = false;

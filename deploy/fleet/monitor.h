@@ -68,6 +68,8 @@ class MonitorModel {
   };
   void forget(double now);  // callers hold mu_
   double job_steps_per_s(const std::string& job, double now) const;
+  // The mean share of time the job's live actors were held back by its learner's credit.
+  double job_held(const std::string& job, double now) const;
   uint32_t job_actors(const std::string& job, double now) const;
   std::vector<std::string> sorted_jobs(MonitorSort sort, double now) const;
 

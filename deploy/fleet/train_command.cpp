@@ -70,8 +70,8 @@ int run(int argc, char** argv) {
 
   const std::string exe = self_executable();
   std::vector<std::string> learner_argv = {exe, "learner", "--job", job};
-  for (const char* pass : {"song", "builtin", "stretch", "clip", "out", "steps", "target-f1", "seed", "config", "set",
-                           "reward", "hand", "checkpoint-every"}) {
+  for (const char* pass : {"song", "builtin", "stretch", "clip", "out", "steps", "updates", "target-f1", "seed",
+                           "config", "set", "reward", "hand", "checkpoint-every"}) {
     if (auto v = args->get(pass)) learner_argv.insert(learner_argv.end(), {std::string("--") + pass, *v});
   }
   learner_argv.insert(learner_argv.end(), dds.begin(), dds.end());
@@ -174,17 +174,24 @@ int run(int argc, char** argv) {
     if (Clock::now() - last_print >= std::chrono::seconds(2)) {
       last_print = Clock::now();
       std::lock_guard lock(progress.mu);
-      double steps_per_s = 0, inference_ms = 0;
-      for (const auto& [id, t] : progress.actors) steps_per_s += t.steps_per_s, inference_ms += t.inference_ms;
-      if (!progress.actors.empty()) inference_ms /= static_cast<double>(progress.actors.size());
+      double steps_per_s = 0, inference_ms = 0, held = 0;
+      for (const auto& [id, t] : progress.actors)
+        steps_per_s += t.steps_per_s, inference_ms += t.inference_ms, held += t.credit_wait_fraction;
+      if (!progress.actors.empty()) {
+        inference_ms /= static_cast<double>(progress.actors.size());
+        held /= static_cast<double>(progress.actors.size());
+      }
       const auto& l = progress.learner;
       std::fprintf(stderr,
-                   "steps %llu, updates %llu (%.0f/s, idle %.0f%%), replay %llu, %zu actors %.0f steps/s "
-                   "(inference %.3f ms), return %.1f, F1 %.3f, eval F1 %.3f, lag %.1f, dropped %llu\n",
+                   "steps %llu, updates %llu (%.0f/s, idle %.0f%%), %.3f updates/step (target %.3f, %s), replay %llu, "
+                   "%zu actors %.0f steps/s (held %.0f%%, inference %.3f ms), return %.1f, F1 %.3f, eval F1 %.3f, "
+                   "lag %.1f, dropped %llu\n",
                    static_cast<unsigned long long>(l.env_steps), static_cast<unsigned long long>(l.learner_steps),
-                   l.updates_per_s, 100.0 * l.idle_fraction, static_cast<unsigned long long>(l.replay_size),
-                   progress.actors.size(), steps_per_s, inference_ms, progress.last_return, progress.last_f1,
-                   progress.last_eval_f1, l.policy_lag, static_cast<unsigned long long>(l.dropped_samples));
+                   l.updates_per_s, 100.0 * l.idle_fraction, l.updates_per_insert, l.target_updates_per_insert,
+                   l.held ? "held" : "unthrottled", static_cast<unsigned long long>(l.replay_size),
+                   progress.actors.size(), steps_per_s, 100.0 * held, inference_ms, progress.last_return,
+                   progress.last_f1, progress.last_eval_f1, l.policy_lag,
+                   static_cast<unsigned long long>(l.dropped_samples));
     }
   }
   for (auto& a : actors)
@@ -196,7 +203,8 @@ int run(int argc, char** argv) {
   reader.join();
   std::printf("%s", report.c_str());
   std::fprintf(stderr, "pianola train: learner exited with %d; %d actor restarts\n", *learner_rc, restarts);
-  return *learner_rc == 0 ? 0 : 1;
+  if (*learner_rc == 3) std::fprintf(stderr, "pianola train: the budget is spent below the target F1\n");
+  return *learner_rc == 0 ? 0 : *learner_rc == 3 ? 3 : 1;
 }
 
 }  // namespace

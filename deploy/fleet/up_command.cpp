@@ -212,7 +212,8 @@ int run(int argc, char** argv) {
     const uint64_t succeeded = scheduler::status_number(last_body, "succeeded").value_or(0);
     const uint64_t failed = scheduler::status_number(last_body, "failed").value_or(0);
     const uint64_t cancelled = scheduler::status_number(last_body, "cancelled").value_or(0);
-    const uint64_t total = queued + leased + succeeded + failed + cancelled;
+    const uint64_t below = scheduler::status_number(last_body, "below_target").value_or(0);
+    const uint64_t total = queued + leased + succeeded + below + failed + cancelled;
     std::string running;
     double actor_rate = 0;
     size_t actors_seen = 0;
@@ -222,19 +223,23 @@ int run(int argc, char** argv) {
       for (const auto& [job, t] : live.learners) {
         if (now - t.unix_s > 5) continue;
         char buf[200];
-        std::snprintf(buf, sizeof buf, " | %s: %llu env steps, %.0f upd/s, eval F1 %.3f", job.c_str(),
-                      static_cast<unsigned long long>(t.env_steps), t.updates_per_s, t.eval_f1);
+        std::snprintf(buf, sizeof buf, " | %s: %llu env steps, %.0f upd/s, %.2f/%.2f upd/step, eval F1 %.3f",
+                      job.c_str(), static_cast<unsigned long long>(t.env_steps), t.updates_per_s, t.updates_per_insert,
+                      t.target_updates_per_insert, t.eval_f1);
         running += buf;
       }
       for (const auto& [id, t] : live.actors)
         if (now - t.unix_s < 5) actor_rate += t.steps_per_s, ++actors_seen;
     }
     std::fprintf(
-        stderr, "[%4.0fs] jobs %llu/%llu done (%llu running, %llu queued, %llu failed), %zu actors %.0f steps/s%s\n",
+        stderr,
+        "[%4.0fs] jobs %llu/%llu done (%llu succeeded, %llu below target, %llu failed; %llu running, %llu queued), "
+        "%zu actors %.0f steps/s%s\n",
         std::chrono::duration<double>(Clock::now() - t0).count(),
-        static_cast<unsigned long long>(succeeded + failed + cancelled), static_cast<unsigned long long>(total),
-        static_cast<unsigned long long>(leased), static_cast<unsigned long long>(queued),
-        static_cast<unsigned long long>(failed), actors_seen, actor_rate, running.c_str());
+        static_cast<unsigned long long>(succeeded + below + failed + cancelled), static_cast<unsigned long long>(total),
+        static_cast<unsigned long long>(succeeded), static_cast<unsigned long long>(below),
+        static_cast<unsigned long long>(failed), static_cast<unsigned long long>(leased),
+        static_cast<unsigned long long>(queued), actors_seen, actor_rate, running.c_str());
     if (total > 0 && queued + leased == 0) {
       finished = true;
       failed_jobs = static_cast<int>(failed);

@@ -38,11 +38,16 @@ constexpr const char* kUsage =
 
 void print_report(const std::string& job, const learner::LearnerReport& r, bool stopped) {
   std::printf(
-      "{\"job\":%s,\"env_steps\":%llu,\"updates\":%llu,\"weights_version\":%llu,\"checkpoint\":%s,"
+      "{\"job\":%s,\"outcome\":\"%s\",\"target_f1\":%.4f,\"step_budget\":%llu,\"update_budget\":%llu,"
+      "\"env_steps\":%llu,\"updates\":%llu,"
+      "\"updates_per_env_step\":%.4f,\"target_updates_per_env_step\":%.4f,\"collection\":\"%s\",\"weights_version\":%"
+      "llu,\"checkpoint\":%s,"
       "\"checkpoint_version\":%llu,\"resumed\":%s,\"dropped\":%llu,\"last_eval_f1\":%.4f,\"best_eval_f1\":%.4f,"
       "\"last_return\":%.3f,\"idle_fraction\":%.3f,\"reached_target\":%s,\"stopped_by_signal\":%s}\n",
-      json_quote(job).c_str(), static_cast<unsigned long long>(r.env_steps), static_cast<unsigned long long>(r.updates),
-      static_cast<unsigned long long>(r.version), json_quote(r.checkpoint_path).c_str(),
+      json_quote(job).c_str(), learner::run_outcome(r), r.target_f1, static_cast<unsigned long long>(r.step_budget),
+      static_cast<unsigned long long>(r.update_budget), static_cast<unsigned long long>(r.env_steps),
+      static_cast<unsigned long long>(r.updates), r.updates_per_insert, r.target_updates_per_insert,
+      r.collection.c_str(), static_cast<unsigned long long>(r.version), json_quote(r.checkpoint_path).c_str(),
       static_cast<unsigned long long>(r.checkpoint_version), r.resumed ? "true" : "false",
       static_cast<unsigned long long>(r.dropped), r.last_eval_f1, r.best_eval_f1, r.last_return, r.idle_fraction,
       r.reached_target ? "true" : "false", stopped ? "true" : "false");
@@ -69,7 +74,7 @@ Result<env::TransitionDims> job_dims(const std::map<std::string, std::string>& c
 
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
-  for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "target-f1", "seed"})
+  for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "updates", "target-f1", "seed"})
     if (args.has(per_job))
       return fail(invalid_argument(std::string("--") + per_job +
                                    " comes with each lease under --scheduler (give it to `pianola submit`)"));
@@ -123,13 +128,14 @@ int learner_command_main(int argc, char** argv) {
   if (!config.ok()) return fail(config.status());
   auto clip = args->get_int("clip", 0, 0, 100000);
   auto steps = args->get_int("steps", 100000, 1, 1LL << 50);
+  auto updates = args->get_int("updates", 0, 0, 1LL << 50);
   auto seed = args->get_int("seed", 1, 0, 1LL << 62);
   auto publish = args->get_int("publish-every", 50, 1, 1000000);
   auto lag = args->get_int("max-policy-lag", 50, 1, 1000000);
   auto ckpt = args->get_double("checkpoint-every", 30);
   auto target = args->get_double("target-f1", 0);
-  for (const Status& st :
-       {clip.status(), steps.status(), seed.status(), publish.status(), lag.status(), ckpt.status(), target.status()})
+  for (const Status& st : {clip.status(), steps.status(), updates.status(), seed.status(), publish.status(),
+                           lag.status(), ckpt.status(), target.status()})
     if (!st.ok()) return fail(st);
 
   learner::LearnerOptions o;
@@ -140,6 +146,7 @@ int learner_command_main(int argc, char** argv) {
   o.seed = static_cast<uint64_t>(*seed);
   o.checkpoint_dir = *args->get("out");
   o.step_budget = static_cast<uint64_t>(*steps);
+  o.update_budget = static_cast<uint64_t>(*updates);
   o.target_f1 = *target;
   o.checkpoint_every_s = *ckpt;
   o.publish_every_updates = static_cast<int>(*publish);
@@ -158,7 +165,8 @@ int learner_command_main(int argc, char** argv) {
   auto report = learner::run_learner(**bus, o, shutdown);
   if (!report.ok()) return fail(report.status());
   print_report(o.job_id, *report, shutdown.requested());
-  return 0;
+  // Below its target is a finished run that did not succeed: exit status 3 (the report says so).
+  return std::string(learner::run_outcome(*report)) == "below_target" ? 3 : 0;
 }
 
 }  // namespace pianola

@@ -275,6 +275,46 @@ TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
   fs::remove_all(out);
 }
 
+// The update-to-data ratio held from both sides: at 4 updates per env step two actors outrun the
+// small learner, so they are held back by its InsertCredit (and say so) and the achieved ratio
+// stays within 10 % of 4; with learner.collection=unthrottled nobody holds them and the learner
+// falls far below 4.
+TEST(Fleet, ActorsAreHeldToTheConfiguredRatioUnlessUnthrottled) {
+  for (const bool held : {true, false}) {
+    const std::string job = job_name() + (held ? "-held" : "-free"), out = temp_dir("ratio");
+    Watch watch(job);
+    ChildProcess learner =
+        spawn_learner(job, out,
+                      {"--set", std::string(kSmall) +
+                                    ",droq.updates_per_step=4,learner.collection=" + (held ? "held" : "unthrottled")});
+    ChildProcess a0 = spawn_actor(job, job + "/a0"), a1 = spawn_actor(job, job + "/a1");
+    // Steady state: well past the warm-up and the slack (64 inserts = 256 updates).
+    ASSERT_TRUE(watch.until([&] { return watch.learner().learner_steps >= 3000; }, 120s))
+        << "the learner did not reach 3000 updates";
+    ASSERT_TRUE(watch.until([&] { return watch.learner().learner_steps >= 4000; }, 120s));
+    const LearnerTelemetry t = watch.learner();
+    EXPECT_FLOAT_EQ(t.target_updates_per_insert, 4.0f);
+    EXPECT_EQ(t.held, held);
+    auto actor = watch.actor(job + "/a0");
+    ASSERT_TRUE(actor.has_value());
+    if (held) {
+      EXPECT_NEAR(t.updates_per_insert, 4.0, 0.4) << "achieved ratio";
+      EXPECT_GT(actor->credit_wait_fraction, 0.2f) << "an actor ahead of the learner must wait";
+    } else {
+      EXPECT_LT(t.updates_per_insert, 2.0) << "unthrottled actors outrun a learner at 4 updates per step";
+      EXPECT_EQ(actor->credit_wait_fraction, 0.0f);
+    }
+    const std::string report = stop_and_report(learner);
+    EXPECT_NE(report.find(std::string("\"collection\":\"") + (held ? "held" : "unthrottled") + "\""), std::string::npos)
+        << report;
+    for (ChildProcess* a : {&a0, &a1}) {
+      a->signal(SIGTERM);
+      EXPECT_TRUE(a->wait(30s).has_value());
+    }
+    fs::remove_all(out);
+  }
+}
+
 TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   const std::string job = job_name(), out = temp_dir("train");
   // Who serves this job's checkpoints while train runs: the learner, and train's checkpoint store.

@@ -135,5 +135,43 @@ TEST(SamplesPerInsertLimiter, BlockedSecondsGrowWhileBlocked) {
   EXPECT_EQ(limiter.blocked_seconds(), after);
 }
 
+// The insert side: an actor that inserts only up to insert_limit() and a learner that samples
+// whenever allowed never deadlock, and hold updates / (inserts - min_size) at the configured ratio
+// whichever side is faster. Checked at the ratios users pick (1, 0.25, 0.05) with batch 256.
+TEST(SamplesPerInsertLimiter, InsertLimitHoldsTheRatioFromBothSides) {
+  const int64_t kMin = 1000, kBatch = 256, kSlack = 64;
+  for (const double ratio : {1.0, 0.25, 0.05}) {
+    for (const int inserts_per_round : {1, 7, 100}) {  // actors slower or faster than the learner
+      SamplesPerInsertLimiter limiter(ratio * kBatch, kMin, 4.0 * kBatch, kSlack);
+      EXPECT_EQ(limiter.insert_limit(), kMin + kSlack);
+      for (int round = 0; round < 20000; ++round) {
+        for (int i = 0; i < inserts_per_round && limiter.inserts() < limiter.insert_limit(); ++i)
+          limiter.record_insert();
+        // When the learner may not sample, the actor may insert: the two sides never lock each other out.
+        if (!limiter.try_sample(kBatch)) {
+          ASSERT_LT(limiter.inserts(), limiter.insert_limit()) << "deadlock at ratio " << ratio << ", round " << round;
+        }
+        EXPECT_LE(limiter.inserts(), limiter.insert_limit()) << "the actor side overran the limit";
+      }
+      const double data = static_cast<double>(limiter.inserts() - kMin);
+      ASSERT_GT(data, 0);
+      const double achieved = static_cast<double>(limiter.samples() / kBatch) / data;
+      EXPECT_NEAR(achieved / ratio, 1.0, 0.1) << "ratio " << ratio << ", " << inserts_per_round << " inserts a round";
+    }
+  }
+}
+
+TEST(SamplesPerInsertLimiter, InsertLimitFollowsSamples) {
+  // spi 64 (ratio 0.25 with batch 256): each batch allows 4 more inserts.
+  SamplesPerInsertLimiter limiter(64.0, 10, 0.0, 5);
+  EXPECT_EQ(limiter.insert_limit(), 15);
+  for (int i = 0; i < 10 + 4; ++i) limiter.record_insert();
+  ASSERT_TRUE(limiter.try_sample(256));
+  EXPECT_EQ(limiter.insert_limit(), 10 + 4 + 5);
+  limiter.record_insert();
+  EXPECT_FALSE(limiter.try_sample(256));  // only 1 of the 4 inserts the next batch needs
+  EXPECT_EQ(limiter.insert_limit(), 19);  // unchanged until another batch is sampled
+}
+
 }  // namespace
 }  // namespace pianola::learner

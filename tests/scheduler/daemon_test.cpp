@@ -1,12 +1,14 @@
 // The scheduler daemon and `pianola submit` / `status` as real processes over loopback DDS: a
 // submission survives kill -9 of the scheduler right after it was answered, repeats are idempotent,
 // unparsable songs are rejected by name, leases are granted over DDS, SIGTERM stops it cleanly.
+#include <atomic>
 #include <condition_variable>
 #include <filesystem>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <signal.h>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -265,6 +267,95 @@ TEST(SchedulerDaemon, ActorsAreSpreadOverRunningJobsAndMovedWhenOneEndsAndCancel
   EXPECT_EQ(run({"cancel", g2->job_id}).code, 0);
   EXPECT_TRUE(wait_until([&] { return l2->lost(); }, 15000ms)) << "no revocation after cancel";
 
+  sched.signal(SIGTERM);
+  EXPECT_EQ(sched.wait(15s).value_or(-1), 0);
+  fs::remove_all(dir);
+}
+
+// Placement by the learners' InsertCredit: of two running jobs, one whose learner holds its two
+// actors back while busy (saturated) gives one of them to the one whose learner waits for data
+// (starving), and the count-evening rebalance does not move it back.
+TEST(SchedulerDaemon, ActorsMoveFromASaturatedJobToOneThatNeedsData) {
+  const std::string dir = temp_dir(), db = dir + "/db";
+  ChildProcess sched = spawn({"scheduler", "--db", db, "--lease", "6", "--expire-every", "0.2"}, false);
+  ASSERT_EQ(run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--steps", "1000"}).code, 0);
+  auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test-credit");
+  ASSERT_NE(bus, nullptr);
+  auto client = [&](const std::string& id, WorkerRole role) {
+    scheduler::LeaseClientOptions o;
+    o.worker_id = id + "-" + std::to_string(getpid());
+    o.role = role;
+    o.kinds = {JobKind::kSpecialist};
+    o.host = "test";
+    o.request_every_s = 0.3;
+    auto c = scheduler::LeaseClient::create(*bus, o);
+    EXPECT_TRUE(c.ok()) << c.status().message();
+    return std::move(c).value();
+  };
+  auto timeout = [start = std::chrono::steady_clock::now()] { return std::chrono::steady_clock::now() - start > 60s; };
+  auto l1 = client("learner-1", WorkerRole::kLearner);
+  auto l2 = client("learner-2", WorkerRole::kLearner);
+  auto g1 = l1->acquire(timeout);
+  auto g2 = l2->acquire(timeout);
+  ASSERT_TRUE(g1 && g2) << "no learner grants";
+  std::vector<std::unique_ptr<scheduler::LeaseClient>> actors;
+  std::map<std::string, std::string> actor_job;
+  for (int i = 0; i < 3; ++i) {
+    actors.push_back(client("actor-" + std::to_string(i), WorkerRole::kActor));
+    auto g = actors.back()->acquire(timeout);
+    ASSERT_TRUE(g) << "actor " << i << " got no job";
+    actor_job[actors.back()->options().worker_id] = g->job_id;
+  }
+  std::map<std::string, int> per_job;
+  for (const auto& [w, j] : actor_job) ++per_job[j];
+  const std::string full = per_job[g1->job_id] == 2 ? g1->job_id : g2->job_id;
+  const std::string hungry = full == g1->job_id ? g2->job_id : g1->job_id;
+  ASSERT_EQ(per_job[full], 2);
+
+  // The learners' credits, as a learner publishes them (pianola/credit), five a second.
+  auto pub = bus->publisher<InsertCredit>(topics::kCredit);
+  ASSERT_TRUE(pub.ok()) << pub.status().message();
+  std::atomic<bool> stop{false};
+  std::thread credits([&] {
+    while (!stop) {
+      for (const auto& [job, idle] : {std::pair{full, 0.0f}, std::pair{hungry, 0.8f}}) {
+        InsertCredit c;
+        c.job_id = job;
+        c.learner_id = "test";
+        c.held = true;
+        c.learner_idle = idle;
+        c.updates_per_insert = 1;
+        c.actors = static_cast<uint32_t>(per_job[job]);
+        c.unix_s = unix_now();
+        (void)pub->write(c);
+      }
+      std::this_thread::sleep_for(200ms);  // a publishing period, not a wait for a condition
+    }
+  });
+  scheduler::LeaseClient* moved = nullptr;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        for (auto& a : actors)
+          if (a->lost()) moved = a.get();
+        return moved != nullptr;
+      },
+      20000ms))
+      << "no actor left the saturated job";
+  EXPECT_EQ(actor_job[moved->options().worker_id], full) << "the actor that moved came from the saturated job";
+  auto again = moved->acquire(timeout);
+  ASSERT_TRUE(again);
+  EXPECT_EQ(again->job_id, hungry);
+  // 1 + 2 now: the count rule would even out 2 + 1 only towards a job that is not saturated.
+  EXPECT_FALSE(wait_until(
+      [&] {
+        for (auto& a : actors)
+          if (a->lost()) return true;
+        return false;
+      },
+      7000ms))
+      << "an actor was moved back onto the saturated job";
+  stop = true;
+  credits.join();
   sched.signal(SIGTERM);
   EXPECT_EQ(sched.wait(15s).value_or(-1), 0);
   fs::remove_all(dir);

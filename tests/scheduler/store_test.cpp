@@ -20,6 +20,7 @@
 #include <gtest/gtest.h>
 
 #include "common/music/trajectory.h"
+#include "scheduler/store_internal.h"
 
 namespace pianola::scheduler {
 namespace {
@@ -336,13 +337,87 @@ TEST_F(StoreTest, MigratesAVersion1Database) {
     ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
   }
   // What version 1 looked like: no staged column, no version 2 row.
-  raw_exec(db(), "ALTER TABLE queues DROP COLUMN staged; DELETE FROM schema_version WHERE version = 2");
+  raw_exec(db(), "ALTER TABLE queues DROP COLUMN staged; DELETE FROM schema_version WHERE version >= 2");
   auto s = open_ok(db());
   EXPECT_EQ(s->schema_version(), kSchemaVersion);
   auto jobs = s->jobs();
   ASSERT_TRUE(jobs.ok()) << jobs.status().message();
   EXPECT_EQ(jobs->size(), 2u);
   EXPECT_EQ(grant_one(*s).state, kLeased);
+}
+
+// A version 2 database (the jobs table's CHECK without 'below_target'), built from the version 1
+// and 2 migrations with one job and one recorded error: version 3 keeps both, and the new state is
+// accepted where version 2 refused it.
+TEST_F(StoreTest, MigratesAVersion2DatabaseKeepingJobsAndErrors) {
+  const auto migrations = store_internal::migrations();
+  ASSERT_GE(migrations.size(), 3u);
+  raw_exec(db(),
+           std::string(migrations[0].sql) + migrations[1].sql +
+               "CREATE TABLE schema_version (version INTEGER NOT NULL PRIMARY KEY, applied_unix_s REAL);"
+               "INSERT INTO schema_version (version) VALUES (1), (2);"
+               "INSERT INTO queues (seq, queue_id, request_id, client, kind, priority, target_f1, step_budget, "
+               "songs_accepted, jobs_created, created_unix_s) VALUES (1, 'q1', 'r1', 't', 0, 0, 0.9, 1000, 1, 1, 0);"
+               "INSERT INTO songs VALUES ('q1', 's1', 't', 'src', 550, x'00');"
+               "INSERT INTO clips VALUES ('q1', 's1', 0, 0, 550);"
+               "INSERT INTO jobs (seq, job_id, queue_id, kind, priority, song_id, clip_index, clip_start_step, "
+               "clip_num_steps, state, target_f1, step_budget) "
+               "VALUES (1, 'q1-0', 'q1', 0, 0, 's1', 0, 0, 550, 'queued', 0.9, 1000);"
+               "INSERT INTO job_errors (job_id, reason) VALUES ('q1-0', 'an old error');");
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(db().c_str(), &raw), SQLITE_OK);
+  EXPECT_NE(sqlite3_exec(raw, "UPDATE jobs SET state = 'below_target'", nullptr, nullptr, nullptr), SQLITE_OK)
+      << "version 2's CHECK should refuse the new state";
+  sqlite3_close(raw);
+
+  auto s = open_ok(db());
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  JobRecord j = grant_one(*s);
+  EXPECT_EQ(j.job_id, "q1-0");
+  ASSERT_TRUE(s->progress(j.lease_id, 1000, 0.4f, 2).ok());
+  ASSERT_TRUE(s->finish(j.lease_id, JobOutcome::kBelowTarget, "best 0.4 < 0.9").ok());
+  auto after = s->job("q1-0");
+  ASSERT_TRUE(after.ok()) << after.status().message();
+  EXPECT_EQ(after->state, kBelowTarget);
+  ASSERT_EQ(after->errors.size(), 2u);
+  EXPECT_EQ(after->errors[0], "an old error");
+  EXPECT_EQ((*s->queue_counts())[0].below_target, 1u);
+}
+
+// A budget spent below the target is its own end state: not succeeded (dependents stay blocked),
+// nothing more to grant, and retry() queues it with the queue's budget on top of what it spent,
+// resuming its checkpoint.
+TEST_F(StoreTest, BelowTargetEndsTheJobAndRetryGivesAnotherBudget) {
+  auto s = open_ok(db());
+  auto q = s->submit(submission("q", {make_song("a", 1)}));
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  NewJob dependent;
+  dependent.queue_id = q->queue_id;
+  dependent.song_id = "a";
+  dependent.kind = JobKind::kDagger;
+  dependent.depends_on = q->queue_id + "-0";
+  dependent.target_f1 = 0;
+  dependent.step_budget = 10;
+  ASSERT_TRUE(s->add_job(dependent).ok());
+  JobRecord j = grant_one(*s, 100, {JobKind::kSpecialist});
+  ASSERT_TRUE(s->progress(j.lease_id, 1'000'000, 0.35f, 7).ok());
+  ASSERT_TRUE(s->finish(j.lease_id, JobOutcome::kBelowTarget, "best eval F1 0.350 < target 0.900").ok());
+  auto after = s->job(j.job_id);
+  EXPECT_EQ(after->state, kBelowTarget);
+  EXPECT_NE(after->last_error.find("0.350 < target"), std::string::npos) << after->last_error;
+  EXPECT_TRUE(nothing_to_grant(*s)) << "neither the job nor its dependent may run";
+  const QueueCounts c = (*s->queue_counts())[0];
+  EXPECT_EQ(c.below_target, 1u);
+  EXPECT_EQ(c.succeeded, 0u);
+
+  ASSERT_TRUE(s->retry(j.job_id).ok());
+  auto retried = s->job(j.job_id);
+  EXPECT_EQ(retried->state, kQueued);
+  EXPECT_EQ(retried->step_budget, 2'000'000u) << "spent 1M + the queue's 1M";
+  JobRecord again = grant_one(*s, 100, {JobKind::kSpecialist});
+  EXPECT_EQ(again.job_id, j.job_id);
+  EXPECT_EQ(again.checkpoint_version, 7u);
 }
 
 TEST_F(StoreTest, SubmitRejectsBadSubmissions) {
