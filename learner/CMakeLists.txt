@@ -1,15 +1,16 @@
 # learner/: floor 2. pianola_learner: the learning algorithms (algorithm.h, one entry each in
 # registry.cpp; DroQ in libtorch), the replay buffer, the samples-per-insert limiter, and the learner
-# service around any algorithm (service.cpp, checkpoints.cpp, telemetry.cpp). Only droq.cpp and the
-# benchmark include libtorch headers, and only the light ones (torch/types.h, torch/autograd.h,
-# torch/utils.h, torch/cuda.h; not torch/torch.h, whose nn/optim/data/serialize parts are unused):
+# service around any algorithm (service.cpp, checkpoints.cpp, telemetry.cpp). Only droq.cpp, its
+# losses (droq_losses.cpp, behind the learner-internal droq_losses.h) and the benchmark include
+# libtorch headers, and only the light ones (torch/types.h, torch/autograd.h, torch/utils.h,
+# torch/cuda.h; not torch/torch.h, whose nn/optim/data/serialize parts are unused):
 # about 20 s per TU. Torch's include directories come from imported targets, so they are -isystem.
 # pianola_droq_config: DroqConfig and its field table alone, without libtorch, so that the commands
 # that start learners from the pianola binary (train, up) check droq.* keys before starting any.
 add_library(pianola_droq_config STATIC droq_config.cpp)
 target_link_libraries(pianola_droq_config PUBLIC pianola_common PRIVATE pianola_warnings)
-add_library(pianola_learner STATIC rate_limiter.cpp replay.cpp droq.cpp algorithm.cpp droq_algorithm.cpp registry.cpp
-                                   checkpoints.cpp telemetry.cpp blas_info.cpp service.cpp leased.cpp)
+add_library(pianola_learner STATIC rate_limiter.cpp replay.cpp droq.cpp droq_losses.cpp algorithm.cpp droq_algorithm.cpp
+                                   registry.cpp checkpoints.cpp telemetry.cpp blas_info.cpp service.cpp leased.cpp)
 target_compile_options(pianola_learner PRIVATE ${TORCH_CXX_FLAGS})
 target_link_libraries(pianola_learner PUBLIC pianola_common pianola_droq_config pianola_dds pianola_music pianola_scheduling
                       PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} pianola_policy pianola_checkpoint pianola_warnings)

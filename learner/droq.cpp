@@ -19,6 +19,8 @@
 #include <torch/types.h>
 #include <torch/utils.h>
 
+#include "learner/droq_losses.h"
+
 namespace pianola::learner {
 namespace {
 
@@ -372,41 +374,40 @@ struct DroqAgent::Impl {
       torch::NoGradGuard no_grad;
       const auto [mean, log_std] = actor_heads(actor.views, next_obs);
       const auto [next_action, next_log_prob] = sample(mean, log_std);
-      const Tensor next_q = std::get<0>(critics(target.views, torch::cat({next_obs, next_action}, 1)).min(1, true));
-      y = reward + config.discount * not_done * (next_q - alpha * next_log_prob);
+      const Tensor next_q = critics(target.views, torch::cat({next_obs, next_action}, 1));
+      y = critic_target(reward, not_done, next_q, next_log_prob, alpha, config.discount);
     }
 
     // Critic step.
     {
       const Tensor qs = critics(critic.views, torch::cat({obs, action}, 1));
-      const Tensor loss = (qs - y).pow(2).mean();
+      const Tensor loss = critic_loss(qs, y);
       const Tensor grad = flat_grad(loss, critic.views);
       critic_adam.apply(critic.flat, grad, config, config.weight_decay);
+      polyak(target.flat, critic.flat, config.tau);
       torch::NoGradGuard no_grad;
-      // target = (1 - tau) target + tau critic (lerp_ is ~7x slower on CPU in libtorch 1.13).
-      target.flat.mul_(1.0 - config.tau).add_(critic.flat, config.tau);
       stats.critic_loss = loss.item<float>();
       stats.q_mean = qs.mean().item<float>();
     }
 
     // Actor step on the updated critics (their weights are not differentiated).
-    Tensor entropy;
+    Tensor pi_log_prob;
     {
       const auto [mean, log_std] = actor_heads(actor.views, obs);
       const auto [pi_action, log_prob] = sample(mean, log_std);
-      const Tensor q = critics_split(critic.detached(), obs, pi_action).mean(1, true);
-      const Tensor loss = (alpha * log_prob - q).mean();
+      const Tensor q = critics_split(critic.detached(), obs, pi_action);
+      const Tensor loss = actor_loss(log_prob, q, alpha);
       const Tensor grad = flat_grad(loss, actor.views);
       actor_adam.apply(actor.flat, grad, config, config.weight_decay);
-      entropy = -log_prob.detach().mean();
+      pi_log_prob = log_prob.detach();
       stats.actor_loss = loss.item<float>();
-      stats.entropy = entropy.item<float>();
+      stats.entropy = -pi_log_prob.mean().item<float>();
     }
 
     // Temperature step: loss alpha * (entropy - target_entropy), d/d log_alpha = the same.
     {
       torch::NoGradGuard no_grad;
-      const Tensor loss = alpha * (entropy - target_entropy);
+      const Tensor loss = temperature_loss(alpha, pi_log_prob, target_entropy);
       temperature_adam.apply(temperature.flat, loss, config, 0.0);
       stats.temperature_loss = loss.item<float>();
     }

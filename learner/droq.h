@@ -1,5 +1,6 @@
 // DroQ (SAC with dropout + LayerNorm Q ensembles), in libtorch, kept behind this header so that only
-// droq.cpp (and the benchmark) include libtorch headers (compile time; STYLE.md point 1).
+// droq.cpp, droq_losses.cpp (and the benchmark) include libtorch headers (compile time; STYLE.md
+// point 1). The target and loss formulas below are droq_losses.h's functions (learner-internal).
 //
 // Networks (facts sheet §10): actor MLP hidden x layers GELU -> mean, log_std heads, tanh-squashed
 // Gaussian; num_critics critics, each hidden layer Dense -> Dropout -> LayerNorm -> GELU, then
