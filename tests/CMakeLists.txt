@@ -53,6 +53,9 @@ pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
 pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
              learner/policy_match_test.cpp learner/registry_test.cpp learner/telemetry_test.cpp learner/blas_info_test.cpp
              LIBS pianola_learner pianola_policy)
+# DroQ's target, losses and Polyak rule on hand-computed tensors (includes libtorch: its flags).
+pianola_test(learner_droq_losses_test 0 learner/droq_losses_test.cpp LIBS pianola_learner ${TORCH_LIBRARIES})
+target_compile_options(learner_droq_losses_test PRIVATE ${TORCH_CXX_FLAGS})
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
 pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler pianola_music)
