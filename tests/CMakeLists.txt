@@ -33,6 +33,13 @@ pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
 pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)
 # common/scheduling: reading the daemon's status body.
 pianola_test(common_status_body_test 0 common/status_body_test.cpp LIBS pianola_scheduling)
+# common/plot: canvas, font, PNG (decoded here), CSV errors, charts, `pianola plot`.
+pianola_test(common_plot_test 0 common/plot_test.cpp LIBS pianola_plot)
+find_package(ZLIB QUIET)
+if(ZLIB_FOUND)
+  target_link_libraries(common_plot_test PRIVATE ZLIB::ZLIB)
+  target_compile_definitions(common_plot_test PRIVATE PIANOLA_TEST_ZLIB)
+endif()
 pianola_test(common_bus_roundtrip_test 61 common/bus_roundtrip_test.cpp)
 pianola_test(common_bus_delivery_test 62 common/bus_delivery_test.cpp)
 pianola_test(common_topic_cli_test 63 SERIAL common/topic_cli_test.cpp)
