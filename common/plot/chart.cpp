@@ -56,7 +56,8 @@ struct Layout {
   int scale;     // font scale of labels; the title is one more
   Rect plot;     // the plot area
   int legend_x;  // left edge of the legend box
-  int tick_len;
+  int tick_len;  // outside the frame
+  int pad;       // space between the parts
 };
 
 int px_x(const Rect& plot, const Ticks& t, double x) {
@@ -136,6 +137,44 @@ void draw_series(Canvas& c, const Series& s, Rgb color, const Rect& plot, const 
   }
 }
 
+// Grid, ticks with their labels, and the frame of the plot area.
+void draw_axes(Canvas& c, const Layout& l, const Ticks& xt, const Ticks& yt) {
+  const Rect& p = l.plot;
+  const int s = l.scale;
+  for (size_t i = 0; i < xt.values.size(); ++i) {
+    const int x = px_x(p, xt, xt.values[i]);
+    c.fill_rect({x, p.y, 1, p.height}, kGrid);
+    c.fill_rect({x, p.y + p.height, 1, l.tick_len}, kInk);
+    const int w = text_width(xt.labels[i], s);
+    c.draw_text(x - w / 2, p.y + p.height + l.tick_len + s * 2, xt.labels[i], kInk, s);
+  }
+  for (size_t i = 0; i < yt.values.size(); ++i) {
+    const int y = static_cast<int>(std::lround(fy(p, yt, yt.values[i])));
+    c.fill_rect({p.x, y, p.width, 1}, kGrid);
+    c.fill_rect({p.x - l.tick_len, y, l.tick_len, 1}, kInk);
+    const int w = text_width(yt.labels[i], s);
+    c.draw_text(p.x - l.tick_len - s * 2 - w, y - text_height(s) / 2 + s / 2, yt.labels[i], kInk, s);
+  }
+  c.fill_rect({p.x - 1, p.y - 1, p.width + 2, 1}, kFrame);
+  c.fill_rect({p.x - 1, p.y + p.height, p.width + 2, 1}, kFrame);
+  c.fill_rect({p.x - 1, p.y - 1, 1, p.height + 2}, kFrame);
+  c.fill_rect({p.x + p.width, p.y - 1, 1, p.height + 2}, kFrame);
+}
+
+// The title (one size larger when it fits) and the axis labels (the y label reads bottom to top).
+void draw_labels(Canvas& c, const Layout& l, const ChartOptions& o) {
+  const Rect& p = l.plot;
+  const int s = l.scale;
+  if (!o.title.empty()) {
+    const int ts = text_width(o.title, s + 1) <= o.width - 2 * l.pad ? s + 1 : s;
+    c.draw_text((o.width - text_width(o.title, ts)) / 2, l.pad, o.title, kInk, ts);
+  }
+  if (!o.xlabel.empty())
+    c.draw_text(p.x + (p.width - text_width(o.xlabel, s)) / 2,
+                p.y + p.height + l.tick_len + 2 * s + text_height(s) + l.pad, o.xlabel, kInk, s);
+  if (!o.ylabel.empty()) c.draw_text_up(l.pad, p.y + (p.height + text_width(o.ylabel, s)) / 2, o.ylabel, kInk, s);
+}
+
 }  // namespace
 
 Rgb palette_color(size_t group_index) { return kPalette[group_index % kPalette.size()]; }
@@ -177,6 +216,7 @@ Result<Canvas> draw_line_chart(const std::vector<Series>& series, const ChartOpt
   l.scale = std::max(1, std::min(o.width / 450, o.height / 280));
   const int s = l.scale, pad = 6 * s;
   l.tick_len = 3 * s;
+  l.pad = pad;
   const int title_h = o.title.empty() ? 0 : text_height(s + 1) + 2 * pad;
   const int xlabel_h = o.xlabel.empty() ? pad : text_height(s) + 2 * pad;
   const int ylabel_w = o.ylabel.empty() ? 0 : text_height(s) + pad;
@@ -204,43 +244,15 @@ Result<Canvas> draw_line_chart(const std::vector<Series>& series, const ChartOpt
   const Ticks xt = nice_ticks(x0, x1, std::max(2, l.plot.width / (40 * s)), false);
 
   Canvas c(o.width, o.height, kBackground);
-  const Rect& p = l.plot;
-  // grid and ticks
-  for (size_t i = 0; i < xt.values.size(); ++i) {
-    const int x = px_x(p, xt, xt.values[i]);
-    c.fill_rect({x, p.y, 1, p.height}, kGrid);
-    c.fill_rect({x, p.y + p.height, 1, l.tick_len}, kInk);
-    const int w = text_width(xt.labels[i], s);
-    c.draw_text(x - w / 2, p.y + p.height + l.tick_len + s * 2, xt.labels[i], kInk, s);
-  }
-  for (size_t i = 0; i < yt.values.size(); ++i) {
-    const int y = static_cast<int>(std::lround(fy(p, yt, yt.values[i])));
-    c.fill_rect({p.x, y, p.width, 1}, kGrid);
-    c.fill_rect({p.x - l.tick_len, y, l.tick_len, 1}, kInk);
-    const int w = text_width(yt.labels[i], s);
-    c.draw_text(p.x - l.tick_len - s * 2 - w, y - text_height(s) / 2 + s / 2, yt.labels[i], kInk, s);
-  }
-  // the frame
-  c.fill_rect({p.x - 1, p.y - 1, p.width + 2, 1}, kFrame);
-  c.fill_rect({p.x - 1, p.y + p.height, p.width + 2, 1}, kFrame);
-  c.fill_rect({p.x - 1, p.y - 1, 1, p.height + 2}, kFrame);
-  c.fill_rect({p.x + p.width, p.y - 1, 1, p.height + 2}, kFrame);
+  draw_axes(c, l, xt, yt);
   // the lines, clipped to the plot area
-  c.set_clip(p);
+  c.set_clip(l.plot);
   for (const auto& se : series) {
     const size_t g = static_cast<size_t>(std::find(groups.begin(), groups.end(), se.group) - groups.begin());
-    draw_series(c, se, palette_color(g), p, xt, yt, s);
+    draw_series(c, se, palette_color(g), l.plot, xt, yt, s);
   }
   c.reset_clip();
-  // title, axis labels, legend
-  if (!o.title.empty()) {
-    const int ts = text_width(o.title, s + 1) <= o.width - 2 * pad ? s + 1 : s;
-    c.draw_text((o.width - text_width(o.title, ts)) / 2, pad, o.title, kInk, ts);
-  }
-  if (!o.xlabel.empty())
-    c.draw_text(p.x + (p.width - text_width(o.xlabel, s)) / 2,
-                p.y + p.height + l.tick_len + 2 * s + text_height(s) + pad, o.xlabel, kInk, s);
-  if (!o.ylabel.empty()) c.draw_text_up(pad, p.y + (p.height + text_width(o.ylabel, s)) / 2, o.ylabel, kInk, s);
+  draw_labels(c, l, o);
   draw_legend(c, groups, l, max_chars);
   return c;
 }
