@@ -7,12 +7,26 @@
 // (and so makes resident) only what has been filled. The goal windows are not stored per
 // transition: the clip's goal rows are kept once, padded with kLookahead zero rows, so the window
 // at step t is the contiguous slice of rows t..t+10 (identical to music::goal_window).
+//
+// Saved and loaded as one file (save/load), so that a resumed learner does not start cold. Layout,
+// little-endian, format 1 (kReplayHeaderBytes = 104 bytes of header, then the filled part only):
+//   0 magic "PNLRPLY1"          8 u32 format version (1)   12 u32 state_dim   16 u32 act_dim
+//  20 u32 clip steps           24 i64 capacity            32 i64 size        40 i64 next index
+//  48 i64 total_added          56 u64 clip fingerprint (the first 8 bytes of the SHA-256 of the
+//     clip's goal rows)        64 u64 payload bytes       72 32 bytes SHA-256 of bytes 0..71 and
+//     the payload
+// payload: states f32[size x state_dim], next states f32[size x state_dim], actions
+// f32[size x act_dim], rewards f32[size], steps u32[size], terminal u8[size]; ring slot i is row i,
+// so a loaded buffer samples exactly as the saved one with the same rng.
+// Size on disk: 104 + size x (4 x (2 x state_dim + act_dim + 2) + 1) bytes, 1485 bytes per
+// transition for the reference task (148.5 MB for 100k, 1.49 GB for the default 1M capacity).
 #pragma once
 
 #include <cstdint>
 #include <memory>
 #include <mutex>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "common/messages.h"
@@ -47,6 +61,21 @@ class ReplayBuffer {
   // size() > 0 and batch_size > 0. `out` is resized; reusing one Batch avoids reallocation.
   void sample(int batch_size, std::mt19937_64& rng, Batch& out) const;
 
+  // Writes the buffer to `path` atomically (write_file_atomic: temporary, fsync, rename). The ring
+  // is copied into one file-sized byte buffer (allocated and touched before the mutex is taken:
+  // adds wait only for the copy, about 20 ms per 100k transitions), then hashed and written outside
+  // the mutex; the peak extra memory is the file's size. 100k reference transitions (148.5 MB) took
+  // 1.2-1.6 s to save and 0.9 s to load on a loaded 2-core VM (page cache, ext4). Errors name the
+  // path (write_file_atomic's).
+  Status save(const std::string& path) const;
+  // Replaces the contents with those of a file written by save() for the same job: the same
+  // state_dim, act_dim, capacity and clip (steps and goal fingerprint). Everything is checked
+  // before anything is replaced, so on any error the buffer is unchanged. Errors name the path and
+  // the byte offset or field: not_found (no file), invalid_argument (a valid file of another
+  // job's shape: dims, capacity, clip), corrupt (truncated, trailing bytes, bad magic or format,
+  // inconsistent counters, hash mismatch, a step index past the clip).
+  Status load(const std::string& path);
+
   int obs_dim() const { return music::kGoalDim + state_dim_; }
   int state_dim() const { return state_dim_; }
   int act_dim() const { return act_dim_; }
@@ -54,6 +83,7 @@ class ReplayBuffer {
 
  private:
   struct Item;
+  uint64_t clip_fingerprint() const;
   const int64_t capacity_;
   std::shared_ptr<const music::NoteTrajectory> trajectory_;
   const int state_dim_, act_dim_;

@@ -1,10 +1,18 @@
 #include "learner/replay.h"
 
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <set>
+#include <span>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
+
+#include "common/sha256.h"
 
 namespace pianola::learner {
 namespace {
@@ -171,6 +179,191 @@ TEST(ReplayBuffer, RefusesBadTransitionsSayingWhat) {
   // The message says where the transition came from.
   t = make_transition(0, 99);
   EXPECT_NE(replay.add(t).message().find("actor 'a'"), std::string::npos);
+}
+
+// ---- the replay file (save, load) -------------------------------------------------------------
+
+namespace fs = std::filesystem;
+
+// A fresh directory for the test's files, removed at the end.
+class ReplayFile : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("pianola-replay-" + std::to_string(getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string path(const std::string& name = "replay.bin") const { return (dir_ / name).string(); }
+
+  static std::vector<char> read_all(const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  }
+  static void write_all(const std::string& p, const std::vector<char>& bytes) {
+    std::ofstream out(p, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  }
+  // A buffer of capacity 7 that took 10 transitions (wrapped: next index 3), one of them terminal.
+  static std::unique_ptr<ReplayBuffer> wrapped(std::shared_ptr<const music::NoteTrajectory> traj) {
+    auto r = std::make_unique<ReplayBuffer>(7, std::move(traj), kStateDim, kActDim);
+    for (int id = 0; id < 10; ++id)
+      EXPECT_TRUE(r->add(make_transition(id, static_cast<uint32_t>(id % kSteps), id == 8)).ok());
+    return r;
+  }
+  static void expect_error(const Status& st, ErrorCode code, const std::string& path, const std::string& needle) {
+    EXPECT_EQ(st.code(), code) << st.message();
+    EXPECT_NE(st.message().find(path), std::string::npos) << st.message();
+    EXPECT_NE(st.message().find(needle), std::string::npos) << st.message();
+  }
+
+  fs::path dir_;
+};
+
+void expect_same_batches(const ReplayBuffer& a, const ReplayBuffer& b, uint64_t seed) {
+  std::mt19937_64 ra(seed), rb(seed);
+  Batch ba, bb;
+  for (int k = 0; k < 20; ++k) {
+    a.sample(16, ra, ba);
+    b.sample(16, rb, bb);
+    ASSERT_EQ(ba.obs, bb.obs);
+    ASSERT_EQ(ba.next_obs, bb.next_obs);
+    ASSERT_EQ(ba.action, bb.action);
+    ASSERT_EQ(ba.reward, bb.reward);
+    ASSERT_EQ(ba.not_done, bb.not_done);
+  }
+}
+
+TEST_F(ReplayFile, RoundTripOfAWrappedRingSamplesTheSameAndKeepsAdding) {
+  auto traj = make_trajectory();
+  auto saved = wrapped(traj);
+  ASSERT_TRUE(saved->save(path()).ok());
+  EXPECT_EQ(fs::file_size(path()), 104u + 7u * (4u * (2 * kStateDim + kActDim + 2) + 1));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1) << "a temporary was left";
+
+  ReplayBuffer loaded(7, traj, kStateDim, kActDim);
+  ASSERT_TRUE(loaded.add(make_transition(99, 1)).ok());  // replaced by the load
+  const Status st = loaded.load(path());
+  ASSERT_TRUE(st.ok()) << st.message();
+  EXPECT_EQ(loaded.size(), 7);
+  EXPECT_EQ(loaded.total_added(), 10);
+  expect_same_batches(*saved, loaded, 11);
+  std::set<int> seen;
+  std::mt19937_64 rng(3);
+  Batch batch;
+  for (int k = 0; k < 20; ++k) {
+    loaded.sample(16, rng, batch);
+    for (float r : batch.reward) seen.insert(static_cast<int>(r));
+  }
+  EXPECT_EQ(seen, (std::set<int>{3, 4, 5, 6, 7, 8, 9}));
+
+  // The next index came back too: the next add overwrites the same slot in both.
+  ASSERT_TRUE(saved->add(make_transition(50, 2)).ok());
+  ASSERT_TRUE(loaded.add(make_transition(50, 2)).ok());
+  expect_same_batches(*saved, loaded, 12);
+}
+
+TEST_F(ReplayFile, RoundTripOfAPartlyFilledAndOfAnEmptyBuffer) {
+  auto traj = make_trajectory();
+  ReplayBuffer partial(100, traj, kStateDim, kActDim), empty(100, traj, kStateDim, kActDim);
+  for (int id = 0; id < 5; ++id) ASSERT_TRUE(partial.add(make_transition(id, static_cast<uint32_t>(id))).ok());
+  ASSERT_TRUE(partial.save(path("partial.bin")).ok());
+  ASSERT_TRUE(empty.save(path("empty.bin")).ok());
+  EXPECT_EQ(fs::file_size(path("empty.bin")), 104u);
+
+  ReplayBuffer a(100, traj, kStateDim, kActDim), b(100, traj, kStateDim, kActDim);
+  ASSERT_TRUE(a.load(path("partial.bin")).ok());
+  EXPECT_EQ(a.size(), 5);
+  expect_same_batches(partial, a, 5);
+  ASSERT_TRUE(b.add(make_transition(1, 1)).ok());
+  ASSERT_TRUE(b.load(path("empty.bin")).ok());
+  EXPECT_EQ(b.size(), 0);
+  EXPECT_EQ(b.total_added(), 0);
+}
+
+TEST_F(ReplayFile, AnyCorruptByteIsAnErrorNamingTheFileAndTheBufferIsUnchanged) {
+  auto traj = make_trajectory();
+  ASSERT_TRUE(wrapped(traj)->save(path()).ok());
+  const std::vector<char> good = read_all(path());
+  ReplayBuffer target(7, traj, kStateDim, kActDim);
+  ASSERT_TRUE(target.add(make_transition(42, 1)).ok());
+  // Every byte of the header and a sample of the payload: each flip is refused.
+  for (size_t at = 0; at < good.size(); at += at < 104 ? 1 : 37) {
+    std::vector<char> bad = good;
+    bad[at] = static_cast<char>(bad[at] ^ 0x10);
+    write_all(path("bad.bin"), bad);
+    const Status st = target.load(path("bad.bin"));
+    ASSERT_FALSE(st.ok()) << "a flip at byte " << at << " was accepted";
+    EXPECT_NE(st.message().find(path("bad.bin")), std::string::npos) << st.message();
+  }
+  EXPECT_EQ(target.size(), 1);
+  EXPECT_EQ(target.total_added(), 1);
+  // A payload byte fails the hash, and says so.
+  std::vector<char> bad = good;
+  bad[200] = static_cast<char>(bad[200] ^ 1);
+  write_all(path("bad.bin"), bad);
+  expect_error(target.load(path("bad.bin")), ErrorCode::kCorrupt, path("bad.bin"), "does not match its SHA-256");
+  bad = good;
+  bad[0] = 'X';
+  write_all(path("bad.bin"), bad);
+  expect_error(target.load(path("bad.bin")), ErrorCode::kCorrupt, path("bad.bin"), "bad magic at byte 0");
+}
+
+TEST_F(ReplayFile, AStepPastTheClipIsRefusedEvenWithAMatchingHash) {
+  auto traj = make_trajectory();
+  ASSERT_TRUE(wrapped(traj)->save(path()).ok());
+  std::vector<char> bytes = read_all(path());
+  const size_t steps_at = 104 + 7 * 4 * (2 * kStateDim + kActDim + 1);  // slot 0's step
+  const uint32_t step = kSteps;
+  std::memcpy(bytes.data() + steps_at + 4, &step, sizeof step);  // slot 1
+  auto u8 = [&](size_t from, size_t n) {
+    return std::span<const uint8_t>(reinterpret_cast<uint8_t*>(&bytes[from]), n);
+  };
+  Sha256 sha;
+  sha.update(u8(0, 72));
+  sha.update(u8(104, bytes.size() - 104));
+  const auto digest = sha.finish();
+  std::memcpy(bytes.data() + 72, digest.data(), digest.size());
+  write_all(path(), bytes);
+  ReplayBuffer target(7, traj, kStateDim, kActDim);
+  expect_error(target.load(path()), ErrorCode::kCorrupt, path(),
+               "slot 1 has step 15 (byte " + std::to_string(steps_at + 4) + "), past the clip's 15 steps");
+}
+
+TEST_F(ReplayFile, TruncatedOrLongerFilesAreErrors) {
+  auto traj = make_trajectory();
+  ASSERT_TRUE(wrapped(traj)->save(path()).ok());
+  const std::vector<char> good = read_all(path());
+  ReplayBuffer target(7, traj, kStateDim, kActDim);
+  for (size_t len : {size_t{0}, size_t{50}, size_t{103}, size_t{104}, good.size() / 2, good.size() - 1}) {
+    write_all(path("short.bin"), std::vector<char>(good.begin(), good.begin() + static_cast<std::ptrdiff_t>(len)));
+    expect_error(target.load(path("short.bin")), ErrorCode::kCorrupt, path("short.bin"),
+                 "truncated at byte " + std::to_string(len));
+  }
+  std::vector<char> longer = good;
+  longer.push_back(0);
+  write_all(path("long.bin"), longer);
+  expect_error(target.load(path("long.bin")), ErrorCode::kCorrupt, path("long.bin"), "1 trailing bytes");
+  expect_error(target.load(path("missing.bin")), ErrorCode::kNotFound, path("missing.bin"), "does not exist");
+  EXPECT_EQ(target.size(), 0);
+}
+
+TEST_F(ReplayFile, AnotherJobsShapeIsRefusedSayingWhich) {
+  auto traj = make_trajectory();
+  ASSERT_TRUE(wrapped(traj)->save(path()).ok());
+  ReplayBuffer wider(7, traj, kStateDim + 1, kActDim), other_act(7, traj, kStateDim, kActDim + 2),
+      bigger(8, traj, kStateDim, kActDim);
+  expect_error(wider.load(path()), ErrorCode::kInvalidArgument, path(), "state_dim 5 and act_dim 3");
+  expect_error(other_act.load(path()), ErrorCode::kInvalidArgument, path(), "the buffer's are 5 and 5");
+  expect_error(bigger.load(path()), ErrorCode::kInvalidArgument, path(), "capacity 7 (byte 24), the buffer's is 8");
+  // Another clip: fewer steps, or the same number with other notes.
+  std::vector<music::GoalStep> shorter(static_cast<size_t>(kSteps - 1)), other(static_cast<size_t>(kSteps));
+  other[3].keys.set(5);
+  ReplayBuffer a(7, std::make_shared<const music::NoteTrajectory>(shorter), kStateDim, kActDim),
+      b(7, std::make_shared<const music::NoteTrajectory>(other), kStateDim, kActDim);
+  expect_error(a.load(path()), ErrorCode::kInvalidArgument, path(), "a clip of 15 steps");
+  expect_error(b.load(path()), ErrorCode::kInvalidArgument, path(), "with other notes");
 }
 
 }  // namespace
