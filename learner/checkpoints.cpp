@@ -69,6 +69,10 @@ Result<std::optional<ResumePoint>> read_resume_point(const std::string& dir, con
   return std::optional<ResumePoint>(ResumePoint{*path, std::move(archive).value(), *steps, *version});
 }
 
+std::string replay_file_path(const std::string& dir, const std::string& job_id) {
+  return (fs::path(dir) / job_id / "replay.bin").string();
+}
+
 Result<std::string> store_checkpoint(const std::string& dir, const std::string& job_id, uint64_t version,
                                      std::span<const uint8_t> bytes, int keep) {
   const std::string path = checkpoint_file_path(dir, job_id, version);

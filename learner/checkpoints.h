@@ -33,6 +33,10 @@ struct ResumePoint {
 // version metadata is missing or not a count (corrupt).
 Result<std::optional<ResumePoint>> read_resume_point(const std::string& dir, const std::string& job_id);
 
+// <dir>/<job_id>/replay.bin: the job's replay buffer (ReplayBuffer::save), one file, saved after each
+// checkpoint and so from the newest one or (a learner killed between the two) the one before.
+std::string replay_file_path(const std::string& dir, const std::string& job_id);
+
 // Writes `bytes` as checkpoint `version` of the job atomically (creating the job's directory),
 // then removes all but the newest max(1, keep) files. Returns the path written.
 Result<std::string> store_checkpoint(const std::string& dir, const std::string& job_id, uint64_t version,

@@ -85,6 +85,7 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
     lo.publish_every_updates = o.publish_every_updates;
     lo.max_policy_lag = o.max_policy_lag;
     lo.keep_checkpoints = o.keep_checkpoints;
+    lo.save_replay = o.save_replay;
     lo.config = o.config;
     lo.state_dim = o.state_dim;
     lo.action_dim = o.action_dim;

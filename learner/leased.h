@@ -26,6 +26,7 @@ struct LeasedLearnerOptions {
   int publish_every_updates = 50;
   uint32_t max_policy_lag = 50;
   int keep_checkpoints = 3;
+  bool save_replay = true;     // LearnerOptions::save_replay
   int64_t max_jobs = 0;        // stop after this many finished jobs (0: until shutdown)
   double pull_timeout_s = 20;  // how long to try pulling a checkpoint this node does not have
   // Called after each job this learner finished (succeeded), with the job id and its report.

@@ -50,6 +50,7 @@ class LearnerService {
   Status load_clip();
   Status resume();
   Status make_feed();
+  void restore_replay();
   Status open_endpoints();
   Status announce_job();
   Status subscribe();
@@ -66,6 +67,7 @@ class LearnerService {
   void report_progress(uint64_t env_steps) const;
   void publish_weights();
   Status write_checkpoint();
+  void write_replay();
   Archive checkpoint_archive(uint64_t env_steps) const;
   Result<LearnerReport> finish();
   // Counters.
@@ -175,16 +177,43 @@ Status LearnerService::resume() {
 }
 
 // The replay buffer and its limiter, sized from the algorithm's data needs. A resumed job trains
-// again after a few batches' worth of new transitions, not after a whole warm-up.
+// again after a few batches' worth of new transitions, not after a whole warm-up: on its restored
+// replay buffer when there is one (restore_replay), so those few batches are not all it has.
 Status LearnerService::make_feed() {
   if (needs_.source != DataNeeds::Source::kReplayTransitions)
     return invalid_argument("learning algorithm '" + algorithm_->name() + "' needs a data source this service lacks");
   replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, o_.state_dim, o_.action_dim);
+  if (report_.resumed && o_.save_replay) restore_replay();
   const int64_t batch = needs_.batch_size;
   const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
   limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
                                                        4.0 * static_cast<double>(batch));
   return Status::success();
+}
+
+// The replay file beside the resumed checkpoint. A missing, corrupt or mismatched one is logged and
+// the buffer stays empty, as without one. Its transitions were counted in the checkpoint's env
+// steps: the base is lowered by them so that env_steps() does not count them twice. A replay newer
+// than the checkpoint (saved a moment after it, with the transitions that came in between; or the
+// newest checkpoint was corrupt) holds more: env steps resume from its count, which is what came.
+void LearnerService::restore_replay() {
+  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
+  const auto start = Clock::now();
+  const Status st = replay_->load(path);
+  if (st.code() == ErrorCode::kNotFound) {
+    log_line(LogLevel::kInfo, who_, "no replay file " + path + ": the replay buffer starts empty");
+    return;
+  }
+  if (!st.ok()) {
+    log_line(LogLevel::kWarn, who_, "replay buffer not restored, it starts empty: " + st.message());
+    return;
+  }
+  env_steps_base_ -= std::min(env_steps_base_, static_cast<uint64_t>(replay_->total_added()));
+  report_.replay_restored = replay_->size();
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start).count();
+  log_line(
+      LogLevel::kInfo, who_,
+      "restored " + std::to_string(replay_->size()) + " transitions from " + path + " (" + std::to_string(ms) + " ms)");
 }
 
 Status LearnerService::open_endpoints() {
@@ -381,10 +410,27 @@ Status LearnerService::write_checkpoint() {
   const auto bytes = encode_archive(checkpoint_archive(steps));
   auto path = store_checkpoint(o_.checkpoint_dir, o_.job_id, version_, bytes, o_.keep_checkpoints);
   if (!path.ok()) return path.status();
-  PIANOLA_RETURN_IF_ERROR(checkpoint_pub_->publish(o_.job_id, version_, algorithm_->updates(), steps, bytes));
+  const Status published = checkpoint_pub_->publish(o_.job_id, version_, algorithm_->updates(), steps, bytes);
+  if (o_.save_replay) write_replay();
+  PIANOLA_RETURN_IF_ERROR(published);
   report_.checkpoint_path = *path;
   report_.checkpoint_version = version_;
   return Status::success();
+}
+
+// To <dir>/<job>/replay.bin, after the checkpoint (a learner killed in between leaves the previous
+// one, which resumes as well). A failure is logged: the checkpoint is written, and a resume without
+// the replay only starts colder. Costs a copy under the replay's mutex and a write of the file
+// (ReplayBuffer::save: 1485 bytes per transition for the reference task) on the training thread.
+void LearnerService::write_replay() {
+  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
+  const auto start = Clock::now();
+  if (const Status st = replay_->save(path); !st.ok()) {
+    log_line(LogLevel::kWarn, who_, "replay buffer not saved (the checkpoint is): " + st.message());
+    return;
+  }
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start).count();
+  log_line(LogLevel::kDebug, who_, "replay buffer saved to " + path + " (" + std::to_string(ms) + " ms)");
 }
 
 // The algorithm's state, its policy as "policy/<name>" tensors, the job's config and the service's

@@ -26,9 +26,13 @@ struct LearnerOptions {
   uint64_t step_budget = 100000;  // env steps (transitions trained on) before the job is done
   double target_f1 = 0;           // also done when an evaluation episode reaches this F1 (0: off)
   double checkpoint_every_s = 30;
-  int publish_every_updates = 50;             // weights are also published once when training starts
-  uint32_t max_policy_lag = 50;               // transitions from weights older than this many versions are dropped
-  int keep_checkpoints = 3;                   // files kept per job on disk
+  int publish_every_updates = 50;  // weights are also published once when training starts
+  uint32_t max_policy_lag = 50;    // transitions from weights older than this many versions are dropped
+  int keep_checkpoints = 3;        // files kept per job on disk
+  // Also save the replay buffer after each checkpoint, to <dir>/<job_id>/replay.bin (one file, the
+  // newest), and restore it on resume, so that a resumed job trains on its old transitions too.
+  // Costs a write of 1485 bytes per stored transition (reference task) at every checkpoint.
+  bool save_replay = true;
   std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys (effective config)
   // The job's transition sizes: the hand's (env::transition_dims of the config's scene), announced
   // in the JobSpec and checked on every transition. Required (> 0).
@@ -51,6 +55,7 @@ struct LearnerReport {
   uint64_t env_steps = 0, updates = 0, version = 0, checkpoint_version = 0;
   uint64_t dropped = 0;  // transitions refused: other clip, stale policy, invalid
   bool resumed = false;
+  int64_t replay_restored = 0;  // transitions restored from the replay file on resume (0: none)
   double best_eval_f1 = -1, last_eval_f1 = -1, last_return = 0;
   double idle_fraction = 0;  // share of the time since the warm-up ended spent waiting for data
   std::string checkpoint_path;

@@ -21,15 +21,18 @@ namespace {
 constexpr const char* kUsage =
     "usage: pianola learner (--song FILE | --builtin NAME) [--clip K] --out DIR [--steps S] [--job ID]\n"
     "                       [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
-    "                       [--checkpoint-every S] [--publish-every N] [--max-policy-lag N] [DDS flags]\n"
+    "                       [--checkpoint-every S] [--publish-every N] [--max-policy-lag N] [--no-replay-file]\n"
+    "                       [DDS flags]\n"
     "\n"
-    "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [DDS flags]\n"
+    "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [--no-replay-file]\n"
+    "                       [DDS flags]\n"
     "\n"
     "Trains one specialist on one clip from the transitions `pianola actor --job ID` processes\n"
     "publish, with DroQ unless --set learner.algorithm=NAME names another learning algorithm.\n"
     "Announces the job on pianola/jobs, publishes weights on pianola/weights, checkpoints to\n"
-    "DIR/<job>/v<version>.pnl (and over DDS). Restarted with the same --out it resumes from the newest\n"
-    "valid checkpoint. Prints a JSON report on stdout when done.\n"
+    "DIR/<job>/v<version>.pnl (and over DDS) and its replay buffer to DIR/<job>/replay.bin (1.5 KB a\n"
+    "transition; not with --no-replay-file). Restarted with the same --out it resumes from the newest\n"
+    "valid checkpoint and its replay file. Prints a JSON report on stdout when done.\n"
     "\n"
     "With --scheduler it takes jobs from `pianola scheduler` instead, one after another (song, clip,\n"
     "seed, budget and target come with each lease; a resumed job's checkpoint is pulled over DDS when\n"
@@ -39,13 +42,14 @@ constexpr const char* kUsage =
 void print_report(const std::string& job, const learner::LearnerReport& r, bool stopped) {
   std::printf(
       "{\"job\":%s,\"env_steps\":%llu,\"updates\":%llu,\"weights_version\":%llu,\"checkpoint\":%s,"
-      "\"checkpoint_version\":%llu,\"resumed\":%s,\"dropped\":%llu,\"last_eval_f1\":%.4f,\"best_eval_f1\":%.4f,"
+      "\"checkpoint_version\":%llu,\"resumed\":%s,\"replay_restored\":%lld,\"dropped\":%llu,\"last_eval_f1\":%.4f,"
+      "\"best_eval_f1\":%.4f,"
       "\"last_return\":%.3f,\"idle_fraction\":%.3f,\"reached_target\":%s,\"stopped_by_signal\":%s}\n",
       json_quote(job).c_str(), static_cast<unsigned long long>(r.env_steps), static_cast<unsigned long long>(r.updates),
       static_cast<unsigned long long>(r.version), json_quote(r.checkpoint_path).c_str(),
       static_cast<unsigned long long>(r.checkpoint_version), r.resumed ? "true" : "false",
-      static_cast<unsigned long long>(r.dropped), r.last_eval_f1, r.best_eval_f1, r.last_return, r.idle_fraction,
-      r.reached_target ? "true" : "false", stopped ? "true" : "false");
+      static_cast<long long>(r.replay_restored), static_cast<unsigned long long>(r.dropped), r.last_eval_f1,
+      r.best_eval_f1, r.last_return, r.idle_fraction, r.reached_target ? "true" : "false", stopped ? "true" : "false");
   std::fflush(stdout);
 }
 
@@ -93,6 +97,7 @@ int run_scheduled(const Args& args) {
   o.publish_every_updates = static_cast<int>(*publish);
   o.max_policy_lag = static_cast<uint32_t>(*lag);
   o.max_jobs = *jobs;
+  o.save_replay = !args.has("no-replay-file");
   o.on_job_done = [](const std::string& job, const learner::LearnerReport& r) { print_report(job, r, false); };
   ShutdownSignal shutdown;
   BusOptions bo = args.bus_options();
@@ -111,6 +116,7 @@ int learner_command_main(int argc, char** argv) {
       {"max-policy-lag", true, "drop transitions from weights older than this many versions (default 50)"},
       {"scheduler", false, "take jobs from the scheduler (song, clip, budget come with each lease)"},
       {"jobs", true, "with --scheduler: exit after N finished jobs (default 0: until stopped)"},
+      {"no-replay-file", false, "do not save the replay buffer beside checkpoints nor restore it on resume"},
   });
   auto parsed = parse_command("learner", argc, argv, 2, flags, kUsage);
   if (auto* code = std::get_if<int>(&parsed)) return *code;
@@ -144,6 +150,7 @@ int learner_command_main(int argc, char** argv) {
   o.checkpoint_every_s = *ckpt;
   o.publish_every_updates = static_cast<int>(*publish);
   o.max_policy_lag = static_cast<uint32_t>(*lag);
+  o.save_replay = !args->has("no-replay-file");
   o.config = std::move(config).value();
   auto dims = job_dims(o.config);
   if (!dims.ok()) return fail(dims.status());

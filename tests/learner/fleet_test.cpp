@@ -183,6 +183,9 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
       },
       120s))
       << "no checkpoint after training started";
+  // The replay file is saved after each checkpoint: wait for one (its final name, not a temporary).
+  const fs::path replay_file = fs::path(out) / job / "replay.bin";
+  ASSERT_TRUE(watch.until([&] { return fs::exists(replay_file); }, 30s)) << "no replay file beside the checkpoints";
 
   learner.signal(SIGKILL);
   EXPECT_EQ(learner.wait(10s).value_or(-1), 128 + SIGKILL);
@@ -205,6 +208,11 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
   EXPECT_TRUE(watch.until([&] { return watch.learner().learner_steps > ckpt_updates + 20; }, 60s));
   const std::string report = stop_and_report(learner2);
   EXPECT_NE(report.find("\"resumed\":true"), std::string::npos) << report;
+  // It restored the replay buffer (at least the 200-transition warm-up it had trained on) instead
+  // of starting cold.
+  const size_t at = report.find("\"replay_restored\":");
+  ASSERT_NE(at, std::string::npos) << report;
+  EXPECT_GE(std::stoll(report.substr(at + 18)), 200) << report;
   actor.signal(SIGTERM);
   EXPECT_EQ(actor.wait(15s).value_or(-1), 0);
   fs::remove_all(out);
