@@ -55,6 +55,8 @@ pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_te
              LIBS pianola_learner pianola_policy)
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
+# the learner service in process resuming with its replay file (real topic names: SERIAL).
+pianola_test(learner_resume_test 73 SERIAL learner/resume_test.cpp LIBS pianola_learner pianola_music)
 pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler pianola_music)
 # the scheduler daemon and its commands as real processes (real topic names: SERIAL).
 pianola_test(scheduler_daemon_test 66 SERIAL scheduler/daemon_test.cpp LIBS pianola_scheduler pianola_scheduling)
