@@ -19,6 +19,8 @@
 #include <torch/types.h>
 #include <torch/utils.h>
 
+#include "common/policy/policy.h"
+
 namespace pianola::learner {
 namespace {
 
@@ -437,9 +439,13 @@ struct DroqAgent::Impl {
     }
   }
 
+  // The actor's parameters and its log_std clip, which travels with them (common/policy/policy.h).
   std::vector<pianola::Tensor> policy_tensors() const {
     std::vector<pianola::Tensor> out;
     export_set(actor, nullptr, out);
+    out.push_back({policy::kLogStdBoundsTensor,
+                   {2},
+                   {static_cast<float>(config.log_std_min), static_cast<float>(config.log_std_max)}});
     return out;
   }
 

@@ -13,9 +13,6 @@ namespace {
 using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using Vector = Eigen::VectorXf;
 
-constexpr float kLogStdMin = -20.0f;
-constexpr float kLogStdMax = 2.0f;
-
 struct Linear {
   RowMatrix weight;  // [out, in]
   Vector bias;       // [out]
@@ -83,6 +80,23 @@ Result<Linear> load_linear(const std::map<std::string, const Tensor*>& by_name, 
   return l;
 }
 
+// The optional kLogStdBoundsTensor: [min, max], finite, min <= max (float rounding may make
+// droq.log_std_min < droq.log_std_max equal). Absent: the defaults.
+Status load_log_std_bounds(const std::map<std::string, const Tensor*>& by_name, float& min, float& max) {
+  const auto it = by_name.find(kLogStdBoundsTensor);
+  if (it == by_name.end()) return Status::success();
+  const Tensor& t = *it->second;
+  if (t.shape != std::vector<uint32_t>{2} || t.values.size() != 2)
+    return tensor_error(t.name, "shape " + shape_text(t.shape) + " with " + std::to_string(t.values.size()) +
+                                    " values, expected [2] (log_std min, max)");
+  if (!std::isfinite(t.values[0]) || !std::isfinite(t.values[1]) || t.values[0] > t.values[1])
+    return tensor_error(t.name, "[" + std::to_string(t.values[0]) + ", " + std::to_string(t.values[1]) +
+                                    "] is not a range (finite min <= max)");
+  min = t.values[0];
+  max = t.values[1];
+  return Status::success();
+}
+
 // Exact GELU (torch.nn.GELU() default): 0.5 x (1 + erf(x / sqrt(2))), in place.
 void gelu(Vector& v) {
   constexpr float kInvSqrt2 = 0.70710678118654752440f;
@@ -98,6 +112,7 @@ struct MlpPolicy::Impl {
   // Work buffers, sized once so that a forward pass does not allocate.
   std::vector<Vector> act;  // act[i]: output of hidden[i]
   Vector mean_out, log_std_out;
+  float log_std_min = kDefaultLogStdMin, log_std_max = kDefaultLogStdMax;
 
   // Runs the trunk and the mean head; the log_std head too when `with_std`.
   void forward(std::span<const float> obs, bool with_std) {
@@ -119,7 +134,7 @@ struct MlpPolicy::Impl {
     if (with_std) {
       log_std_out.noalias() = log_std.weight * z;
       log_std_out += log_std.bias;
-      log_std_out = log_std_out.cwiseMax(kLogStdMin).cwiseMin(kLogStdMax);
+      log_std_out = log_std_out.cwiseMax(log_std_min).cwiseMin(log_std_max);
     }
   }
 };
@@ -157,11 +172,14 @@ Result<MlpPolicy> MlpPolicy::from_tensors(const std::vector<Tensor>& tensors, co
   for (const char* n : {"actor.mean.weight", "actor.mean.bias", "actor.log_std.weight", "actor.log_std.bias"}) {
     used.emplace_back(n);
   }
+  PIANOLA_RETURN_IF_ERROR(load_log_std_bounds(by_name, impl->log_std_min, impl->log_std_max));
+  used.emplace_back(kLogStdBoundsTensor);
   // Any other actor.* tensor means a different network than the one evaluated here.
   for (const auto& [name, t] : by_name) {
     if (name.rfind("actor.", 0) == 0 && std::find(used.begin(), used.end(), name) == used.end()) {
       return tensor_error(name, "is not part of " + std::string(kArchitecture) + " (hidden layers must be " +
-                                    "actor.fc0, actor.fc1, ... without gaps, plus actor.mean and actor.log_std)");
+                                    "actor.fc0, actor.fc1, ... without gaps, plus actor.mean, actor.log_std and " +
+                                    kLogStdBoundsTensor + ")");
     }
   }
   impl->mean = std::move(mean).value();
@@ -179,6 +197,8 @@ MlpPolicy::~MlpPolicy() = default;
 
 int MlpPolicy::observation_dim() const { return static_cast<int>(impl_->hidden.front().weight.cols()); }
 int MlpPolicy::action_dim() const { return static_cast<int>(impl_->mean.weight.rows()); }
+float MlpPolicy::log_std_min() const { return impl_->log_std_min; }
+float MlpPolicy::log_std_max() const { return impl_->log_std_max; }
 
 void MlpPolicy::do_mean_action(std::span<const float> obs, std::span<float> action) {
   impl_->forward(obs, /*with_std=*/false);

@@ -1,14 +1,25 @@
 // The DroQ actor network evaluated with Eigen, so actors and evaluators need no libtorch.
 //
 // Architecture kArchitecture: obs -> 3 x (Linear 256 + GELU (exact, erf)) -> two heads, Linear
-// mean and Linear log_std (clipped to [-20, 2]); action = tanh(mean + exp(log_std) * eps) when
-// sampling, tanh(mean) when deterministic. Tensor names and shapes (row-major [out, in]):
+// mean and Linear log_std (clipped to [log_std_min, log_std_max]); action =
+// tanh(mean + exp(log_std) * eps) when sampling, tanh(mean) when deterministic. Tensor names and
+// shapes (row-major [out, in]):
 //   actor.fc0.weight [256, obs]  actor.fc0.bias [256]
 //   actor.fc1.weight [256, 256]  actor.fc1.bias [256]
 //   actor.fc2.weight [256, 256]  actor.fc2.bias [256]
 //   actor.mean.weight [act, 256] actor.mean.bias [act]
 //   actor.log_std.weight [act, 256] actor.log_std.bias [act]
+//   actor.log_std_bounds [2]     (optional: log_std_min, log_std_max; absent: -20, 2)
 // (hidden width and depth come from the shapes). The learner exports exactly these.
+//
+// The log_std bounds travel with the weights, as a constant tensor (what PyTorch calls a buffer),
+// rather than being read by each actor from the job's droq.log_std_min/max: the learner that
+// trained the network with its bounds is then their only source, every loader (actors on
+// PolicyWeights, `pianola eval` and anything else on a checkpoint's "policy/" tensors) gets them
+// without parsing the learner's config again on floor 1 (a second copy of droq_config's defaults
+// and rules that could drift), and weights never meet a config they were not trained with. The
+// tensor is optional so that weights and checkpoints written before it load with the defaults the
+// learner had then; it is not in the registry's tensor_shapes (synthetic weights use the defaults).
 // The first entry of the policy registry (common/policy/registry.h), which is how actors and
 // evaluators load it. Not thread-safe (it keeps work buffers); one per actor thread.
 #pragma once
@@ -26,6 +37,8 @@
 namespace pianola::policy {
 
 inline constexpr const char* kArchitecture = "droq-mlp-gelu-tanh-gaussian";
+inline constexpr const char* kLogStdBoundsTensor = "actor.log_std_bounds";
+inline constexpr float kDefaultLogStdMin = -20.0f, kDefaultLogStdMax = 2.0f;  // droq_config's defaults
 
 class MlpPolicy final : public Policy {
  public:
@@ -40,6 +53,9 @@ class MlpPolicy final : public Policy {
 
   int observation_dim() const override;
   int action_dim() const override;
+  // The clip of the log_std head (kLogStdBoundsTensor, or the defaults).
+  float log_std_min() const;
+  float log_std_max() const;
 
   // mean_action (Policy): tanh(mean(obs)). Does not allocate; ~30 us for 1144 -> 256x3 -> 39 on one
   // core.

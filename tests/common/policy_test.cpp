@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <random>
 #include <utility>
 
@@ -548,6 +549,86 @@ TEST(PolicyRegistry, AnUnknownArchitectureIsAnErrorNamingItAndTheKnownOnes) {
   EXPECT_NE(m.find("'sac-mlp-relu'"), std::string::npos) << m;
   for (const PolicyArchitecture& arch : policy_registry()) EXPECT_NE(m.find(arch.name), std::string::npos) << m;
   EXPECT_NE(registry_error("", ts), "");
+}
+
+// ---- log_std bounds (kLogStdBoundsTensor) -------------------------------------------------------
+
+// Obs 10 -> action 4 with a zero mean head and a log_std head that outputs `raw_log_std` whatever
+// the observation, plus the bounds tensor when given.
+std::vector<Tensor> head_tensors(const std::vector<float>& raw_log_std, std::optional<std::pair<float, float>> bounds) {
+  std::mt19937_64 rng(31);
+  std::vector<Tensor> ts = synthetic_tensors(policy_registry().front().tensor_shapes(10, 4), rng);
+  for (Tensor& t : ts) {
+    if (t.name == "actor.mean.weight" || t.name == "actor.mean.bias" || t.name == "actor.log_std.weight")
+      std::fill(t.values.begin(), t.values.end(), 0.0f);
+    if (t.name == "actor.log_std.bias") t.values = raw_log_std;
+  }
+  if (bounds) ts.push_back({kLogStdBoundsTensor, {2}, {bounds->first, bounds->second}});
+  return ts;
+}
+
+// sample_action's action for a zero mean: tanh(exp(clip(raw, lo, hi)) * eps), eps drawn as it does.
+std::vector<float> expected_sample(const std::vector<float>& raw, float lo, float hi, std::mt19937_64 rng) {
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  std::vector<float> out;
+  for (float r : raw) {
+    const float eps = normal(rng);
+    out.push_back(std::tanh(std::exp(std::clamp(r, lo, hi)) * eps));
+  }
+  return out;
+}
+
+TEST(MlpPolicy, SamplingClipsLogStdToTheBoundsThatCameWithTheWeights) {
+  const std::vector<float> raw = {-3.0f, 0.3f, -0.3f, -2.5f};
+  auto with = MlpPolicy::from_tensors(head_tensors(raw, std::make_pair(-1.0f, -0.5f)), kArchitecture);
+  auto without = MlpPolicy::from_tensors(head_tensors(raw, std::nullopt), kArchitecture);
+  ASSERT_TRUE(with.ok()) << with.status().message();
+  ASSERT_TRUE(without.ok()) << without.status().message();
+  EXPECT_EQ(with->log_std_min(), -1.0f);
+  EXPECT_EQ(with->log_std_max(), -0.5f);
+  EXPECT_EQ(without->log_std_min(), kDefaultLogStdMin);  // weights from before the tensor
+  EXPECT_EQ(without->log_std_max(), kDefaultLogStdMax);
+
+  const std::vector<float> obs(10, 0.3f);
+  std::vector<float> a(4), b(4);
+  std::mt19937_64 rng(77);
+  const std::vector<float> want_with = expected_sample(raw, -1.0f, -0.5f, rng);
+  const std::vector<float> want_without = expected_sample(raw, kDefaultLogStdMin, kDefaultLogStdMax, rng);
+  std::mt19937_64 ra = rng, rb = rng;
+  with->sample_action(obs, ra, a);
+  without->sample_action(obs, rb, b);
+  for (size_t k = 0; k < 4; ++k) {
+    EXPECT_NEAR(a[k], want_with[k], 1e-6) << k;
+    EXPECT_NEAR(b[k], want_without[k], 1e-6) << k;
+  }
+  // Every component is clipped by [-1, -0.5] but none by [-20, 2]: all four differ.
+  for (size_t k = 0; k < 4; ++k) EXPECT_GT(std::abs(a[k] - b[k]), 1e-3) << k;
+  // The mean action does not depend on the bounds.
+  with->mean_action(obs, a);
+  without->mean_action(obs, b);
+  EXPECT_EQ(a, b);
+}
+
+TEST(MlpPolicy, BadLogStdBoundsAreErrorsNamingTheTensor) {
+  const std::vector<float> raw = {0, 0, 0, 0};
+  const std::string name = std::string("'") + kLogStdBoundsTensor + "'";
+  auto expect_refused = [&](std::vector<Tensor> ts, const std::string& needle) {
+    auto p = MlpPolicy::from_tensors(ts, kArchitecture);
+    ASSERT_FALSE(p.ok());
+    EXPECT_EQ(p.status().code(), ErrorCode::kInvalidArgument);
+    EXPECT_NE(p.status().message().find(name), std::string::npos) << p.status().message();
+    EXPECT_NE(p.status().message().find(needle), std::string::npos) << p.status().message();
+  };
+  expect_refused(head_tensors(raw, std::make_pair(1.0f, -1.0f)), "is not a range");
+  expect_refused(head_tensors(raw, std::make_pair(std::nanf(""), 1.0f)), "is not a range");
+  std::vector<Tensor> ts = head_tensors(raw, std::make_pair(-1.0f, 1.0f));
+  ts.back().shape = {1, 2};
+  expect_refused(ts, "expected [2]");
+  ts.back().shape = {3};
+  ts.back().values.push_back(2.0f);
+  expect_refused(ts, "expected [2]");
+  // Equal bounds (float rounding of close config values) are a valid, constant std.
+  EXPECT_TRUE(MlpPolicy::from_tensors(head_tensors(raw, std::make_pair(-1.0f, -1.0f)), kArchitecture).ok());
 }
 
 // ------------------------------------------------------------------------------------------------

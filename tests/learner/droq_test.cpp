@@ -266,7 +266,7 @@ TEST(DroqAgent, PolicyTensorsMatchPolicyHeader) {
       {"actor.fc0.weight", {256, 1144}}, {"actor.fc0.bias", {256}},        {"actor.fc1.weight", {256, 256}},
       {"actor.fc1.bias", {256}},         {"actor.fc2.weight", {256, 256}}, {"actor.fc2.bias", {256}},
       {"actor.mean.weight", {39, 256}},  {"actor.mean.bias", {39}},        {"actor.log_std.weight", {39, 256}},
-      {"actor.log_std.bias", {39}},
+      {"actor.log_std.bias", {39}},      {"actor.log_std_bounds", {2}},
   };
   const auto ts = agent.policy_tensors();
   ASSERT_EQ(ts.size(), expected.size());
@@ -277,8 +277,9 @@ TEST(DroqAgent, PolicyTensorsMatchPolicyHeader) {
     for (uint32_t d : ts[i].shape) n *= d;
     EXPECT_EQ(ts[i].values.size(), n) << ts[i].name;
   }
-  // Xavier-uniform weights, zero biases.
+  // Xavier-uniform weights, zero biases; the config's log_std clip.
   EXPECT_EQ(ts[1].values, std::vector<float>(256, 0.0f));
+  EXPECT_EQ(ts.back().values, (std::vector<float>{-20.0f, 2.0f}));
   const float bound = std::sqrt(6.0f / (256 + 1144));
   for (float v : ts[0].values) ASSERT_LE(std::abs(v), bound);
 

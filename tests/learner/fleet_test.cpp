@@ -299,8 +299,11 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
       },
       mo);
   ASSERT_TRUE(msub.ok());
+  // Non-default log_std bounds: they travel with the weights to the actors and into the checkpoint
+  // that eval loads (common/policy/policy.h).
+  const std::string config = std::string(kSmall) + ",droq.log_std_min=-5,droq.log_std_max=1";
   ChildProcess train = spawn({"train", "--builtin", "middle_c", "--job", job, "--out", out, "--actors", "2", "--steps",
-                              "3000", "--set", kSmall, "--checkpoint-every", "1"},
+                              "3000", "--set", config, "--checkpoint-every", "1"},
                              true);
   const std::string report = train.read_stdout();
   ASSERT_EQ(train.wait(240s).value_or(-1), 0) << report;
@@ -317,6 +320,13 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   ASSERT_NE(cpos, std::string::npos);
   const std::string ckpt = report.substr(cpos + 14, report.find('"', cpos + 14) - cpos - 14);
   ASSERT_TRUE(fs::exists(ckpt)) << ckpt;
+  {
+    auto archive = decode_archive(read_file(ckpt).value(), ckpt);
+    ASSERT_TRUE(archive.ok()) << archive.status().message();
+    const Tensor* bounds = archive->find("policy/actor.log_std_bounds");
+    ASSERT_NE(bounds, nullptr) << "the checkpoint's policy has no log_std bounds";
+    EXPECT_EQ(bounds->values, (std::vector<float>{-5.0f, 1.0f}));
+  }
 
   auto eval =
       ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", ckpt, "--builtin", "middle_c", "--json"}, {{}, true, {}});
