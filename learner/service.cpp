@@ -88,6 +88,8 @@ class LearnerService {
 
   // The data feed: filled by DDS callbacks, sampled by the training thread.
   std::unique_ptr<ReplayBuffer> replay_;
+  Clock::time_point replay_saved_at_{};  // the training thread's: write_replay's last save (epoch: none)
+  double replay_save_s_ = 0;             // and how long it took
   std::unique_ptr<SamplesPerInsertLimiter> limiter_;
   std::atomic<uint64_t> current_version_{0};  // version_, for the callbacks
   std::atomic<uint64_t> dropped_{0};          // refused here (the subscription counts its own)
@@ -420,17 +422,27 @@ Status LearnerService::write_checkpoint() {
 
 // To <dir>/<job>/replay.bin, after the checkpoint (a learner killed in between leaves the previous
 // one, which resumes as well). A failure is logged: the checkpoint is written, and a resume without
-// the replay only starts colder. Costs a copy under the replay's mutex and a write of the file
-// (ReplayBuffer::save: 1485 bytes per transition for the reference task) on the training thread.
+// the replay only starts colder. Costs the training thread a copy under the replay's mutex and a
+// write of the file (ReplayBuffer::save: 1485 bytes per transition for the reference task, about
+// 1.5 s per 100k on a 2-core VM), so it is skipped at checkpoints that come sooner than 10 times
+// the last save's length after it (at most ~10% of the thread's time; a full 1M buffer is saved
+// every few minutes, not every 30 s), except when stopping (shutdown or options.stop: a resume is
+// what follows).
 void LearnerService::write_replay() {
-  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
   const auto start = Clock::now();
+  if (replay_saved_at_ != Clock::time_point{} && !stop_requested() &&
+      start - replay_saved_at_ < std::chrono::duration<double>(10 * replay_save_s_))
+    return;
+  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
   if (const Status st = replay_->save(path); !st.ok()) {
     log_line(LogLevel::kWarn, who_, "replay buffer not saved (the checkpoint is): " + st.message());
     return;
   }
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start).count();
-  log_line(LogLevel::kDebug, who_, "replay buffer saved to " + path + " (" + std::to_string(ms) + " ms)");
+  replay_saved_at_ = Clock::now();
+  replay_save_s_ = std::chrono::duration<double>(replay_saved_at_ - start).count();
+  log_line(LogLevel::kDebug, who_,
+           "replay buffer saved to " + path + " (" + std::to_string(replay_->size()) + " transitions, " +
+               std::to_string(static_cast<int64_t>(1000 * replay_save_s_)) + " ms)");
 }
 
 // The algorithm's state, its policy as "policy/<name>" tensors, the job's config and the service's

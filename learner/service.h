@@ -31,7 +31,8 @@ struct LearnerOptions {
   int keep_checkpoints = 3;        // files kept per job on disk
   // Also save the replay buffer after each checkpoint, to <dir>/<job_id>/replay.bin (one file, the
   // newest), and restore it on resume, so that a resumed job trains on its old transitions too.
-  // Costs a write of 1485 bytes per stored transition (reference task) at every checkpoint.
+  // Costs a write of 1485 bytes per stored transition (reference task) at a checkpoint, skipped
+  // while the last one is recent (at most ~10% of the training thread's time; service.cpp).
   bool save_replay = true;
   std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys (effective config)
   // The job's transition sizes: the hand's (env::transition_dims of the config's scene), announced
