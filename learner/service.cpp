@@ -55,6 +55,7 @@ class LearnerService {
   Status load_clip();
   Status resume();
   Status make_feed();
+  void restore_replay();
   Status open_endpoints();
   Status announce_job();
   Status subscribe();
@@ -74,6 +75,7 @@ class LearnerService {
   uint32_t active_actors(Clock::time_point now);
   double achieved_ratio() const;
   Status write_checkpoint();
+  void write_replay();
   Archive checkpoint_archive(uint64_t env_steps) const;
   Result<LearnerReport> finish();
   // Counters.
@@ -95,6 +97,8 @@ class LearnerService {
 
   // The data feed: filled by DDS callbacks, sampled by the training thread.
   std::unique_ptr<ReplayBuffer> replay_;
+  Clock::time_point replay_saved_at_{};  // the training thread's: write_replay's last save (epoch: none)
+  double replay_save_s_ = 0;             // and how long it took
   std::unique_ptr<SamplesPerInsertLimiter> limiter_;
   std::atomic<uint64_t> current_version_{0};  // version_, for the callbacks
   std::atomic<uint64_t> dropped_{0};          // refused here (the subscription counts its own)
@@ -193,14 +197,16 @@ Status LearnerService::resume() {
 }
 
 // The replay buffer and its limiter, sized from the algorithm's data needs. A resumed job trains
-// again after a few batches' worth of new transitions, not after a whole warm-up. The insert slack
-// (how far actors may run ahead of the ratio) is two actor batches, or 8 updates' worth of data at
-// low ratios: small against a run's inserts (the achieved ratio converges to the configured one)
-// and enough that the learner never waits for a batch still in flight.
+// again after a few batches' worth of new transitions, not after a whole warm-up: on its restored
+// replay buffer when there is one (restore_replay), so those few batches are not all it has. The
+// insert slack (how far actors may run ahead of the ratio) is two actor batches, or 8 updates' worth
+// of data at low ratios: small against a run's inserts (the achieved ratio converges to the
+// configured one) and enough that the learner never waits for a batch still in flight.
 Status LearnerService::make_feed() {
   if (needs_.source != DataNeeds::Source::kReplayTransitions)
     return invalid_argument("learning algorithm '" + algorithm_->name() + "' needs a data source this service lacks");
   replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, o_.state_dim, o_.action_dim);
+  if (report_.resumed && o_.save_replay) restore_replay();
   const int64_t batch = needs_.batch_size;
   const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
   const auto slack =
@@ -208,6 +214,31 @@ Status LearnerService::make_feed() {
   limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
                                                        4.0 * static_cast<double>(batch), slack);
   return Status::success();
+}
+
+// The replay file beside the resumed checkpoint. A missing, corrupt or mismatched one is logged and
+// the buffer stays empty, as without one. Its transitions were counted in the checkpoint's env
+// steps: the base is lowered by them so that env_steps() does not count them twice. A replay newer
+// than the checkpoint (saved a moment after it, with the transitions that came in between; or the
+// newest checkpoint was corrupt) holds more: env steps resume from its count, which is what came.
+void LearnerService::restore_replay() {
+  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
+  const auto start = Clock::now();
+  const Status st = replay_->load(path);
+  if (st.code() == ErrorCode::kNotFound) {
+    log_line(LogLevel::kInfo, who_, "no replay file " + path + ": the replay buffer starts empty");
+    return;
+  }
+  if (!st.ok()) {
+    log_line(LogLevel::kWarn, who_, "replay buffer not restored, it starts empty: " + st.message());
+    return;
+  }
+  env_steps_base_ -= std::min(env_steps_base_, static_cast<uint64_t>(replay_->total_added()));
+  report_.replay_restored = replay_->size();
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start).count();
+  log_line(
+      LogLevel::kInfo, who_,
+      "restored " + std::to_string(replay_->size()) + " transitions from " + path + " (" + std::to_string(ms) + " ms)");
 }
 
 Status LearnerService::open_endpoints() {
@@ -471,10 +502,37 @@ Status LearnerService::write_checkpoint() {
   const auto bytes = encode_archive(checkpoint_archive(steps));
   auto path = store_checkpoint(o_.checkpoint_dir, o_.job_id, version_, bytes, o_.keep_checkpoints);
   if (!path.ok()) return path.status();
-  PIANOLA_RETURN_IF_ERROR(checkpoint_pub_->publish(o_.job_id, version_, algorithm_->updates(), steps, bytes));
+  const Status published = checkpoint_pub_->publish(o_.job_id, version_, algorithm_->updates(), steps, bytes);
+  if (o_.save_replay) write_replay();
+  PIANOLA_RETURN_IF_ERROR(published);
   report_.checkpoint_path = *path;
   report_.checkpoint_version = version_;
   return Status::success();
+}
+
+// To <dir>/<job>/replay.bin, after the checkpoint (a learner killed in between leaves the previous
+// one, which resumes as well). A failure is logged: the checkpoint is written, and a resume without
+// the replay only starts colder. Costs the training thread a copy under the replay's mutex and a
+// write of the file (ReplayBuffer::save: 1485 bytes per transition for the reference task, about
+// 1.5 s per 100k on a 2-core VM), so it is skipped at checkpoints that come sooner than 10 times
+// the last save's length after it (at most ~10% of the thread's time; a full 1M buffer is saved
+// every few minutes, not every 30 s), except when stopping (shutdown or options.stop: a resume is
+// what follows).
+void LearnerService::write_replay() {
+  const auto start = Clock::now();
+  if (replay_saved_at_ != Clock::time_point{} && !stop_requested() &&
+      start - replay_saved_at_ < std::chrono::duration<double>(10 * replay_save_s_))
+    return;
+  const std::string path = replay_file_path(o_.checkpoint_dir, o_.job_id);
+  if (const Status st = replay_->save(path); !st.ok()) {
+    log_line(LogLevel::kWarn, who_, "replay buffer not saved (the checkpoint is): " + st.message());
+    return;
+  }
+  replay_saved_at_ = Clock::now();
+  replay_save_s_ = std::chrono::duration<double>(replay_saved_at_ - start).count();
+  log_line(LogLevel::kDebug, who_,
+           "replay buffer saved to " + path + " (" + std::to_string(replay_->size()) + " transitions, " +
+               std::to_string(static_cast<int64_t>(1000 * replay_save_s_)) + " ms)");
 }
 
 // The algorithm's state, its policy as "policy/<name>" tensors, the job's config and the service's

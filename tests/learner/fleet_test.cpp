@@ -183,6 +183,9 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
       },
       120s))
       << "no checkpoint after training started";
+  // The replay file is saved after each checkpoint: wait for one (its final name, not a temporary).
+  const fs::path replay_file = fs::path(out) / job / "replay.bin";
+  ASSERT_TRUE(watch.until([&] { return fs::exists(replay_file); }, 30s)) << "no replay file beside the checkpoints";
 
   learner.signal(SIGKILL);
   EXPECT_EQ(learner.wait(10s).value_or(-1), 128 + SIGKILL);
@@ -205,6 +208,11 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
   EXPECT_TRUE(watch.until([&] { return watch.learner().learner_steps > ckpt_updates + 20; }, 60s));
   const std::string report = stop_and_report(learner2);
   EXPECT_NE(report.find("\"resumed\":true"), std::string::npos) << report;
+  // It restored the replay buffer (at least the 200-transition warm-up it had trained on) instead
+  // of starting cold.
+  const size_t at = report.find("\"replay_restored\":");
+  ASSERT_NE(at, std::string::npos) << report;
+  EXPECT_GE(std::stoll(report.substr(at + 18)), 200) << report;
   actor.signal(SIGTERM);
   EXPECT_EQ(actor.wait(15s).value_or(-1), 0);
   fs::remove_all(out);
@@ -331,8 +339,11 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
       },
       mo);
   ASSERT_TRUE(msub.ok());
+  // Non-default log_std bounds: they travel with the weights to the actors and into the checkpoint
+  // that eval loads (common/policy/policy.h).
+  const std::string config = std::string(kSmall) + ",droq.log_std_min=-5,droq.log_std_max=1";
   ChildProcess train = spawn({"train", "--builtin", "middle_c", "--job", job, "--out", out, "--actors", "2", "--steps",
-                              "3000", "--set", kSmall, "--checkpoint-every", "1"},
+                              "3000", "--set", config, "--checkpoint-every", "1"},
                              true);
   const std::string report = train.read_stdout();
   ASSERT_EQ(train.wait(240s).value_or(-1), 0) << report;
@@ -349,6 +360,13 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   ASSERT_NE(cpos, std::string::npos);
   const std::string ckpt = report.substr(cpos + 14, report.find('"', cpos + 14) - cpos - 14);
   ASSERT_TRUE(fs::exists(ckpt)) << ckpt;
+  {
+    auto archive = decode_archive(read_file(ckpt).value(), ckpt);
+    ASSERT_TRUE(archive.ok()) << archive.status().message();
+    const Tensor* bounds = archive->find("policy/actor.log_std_bounds");
+    ASSERT_NE(bounds, nullptr) << "the checkpoint's policy has no log_std bounds";
+    EXPECT_EQ(bounds->values, (std::vector<float>{-5.0f, 1.0f}));
+  }
 
   auto eval =
       ChildProcess::spawn({PIANOLA_BINARY, "eval", "--ckpt", ckpt, "--builtin", "middle_c", "--json"}, {{}, true, {}});
