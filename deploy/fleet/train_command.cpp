@@ -26,13 +26,16 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kUsage =
     "usage: pianola train (--song FILE | --builtin NAME) [--clip K] --out DIR [--actors N] [--steps S]\n"
     "                     [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
-    "                     [--eval-every N] [DDS flags]\n"
+    "                     [--eval-every N] [--updates U] [--progress-csv FILE] [DDS flags]\n"
     "\n"
     "Trains one specialist on one clip: starts `pianola learner` and N `pianola actor` processes on\n"
     "this machine (restarting actors that die) and a checkpoint store (`pianola ckpt serve DIR`),\n"
     "prints progress every 2 s, and a report when the\n"
     "learner finishes. Ctrl-C stops cleanly (the learner checkpoints first); running it again with the\n"
-    "same --out resumes.\n";
+    "same --out resumes. With --progress-csv it also appends one row per progress line to FILE:\n"
+    "wall_s,env_steps,updates,updates_per_env_step,eval_f1,best_eval_f1,cpu_s,actors_held (cpu_s: the\n"
+    "learner's and actors' CPU seconds so far, for learning per core-hour). Exit status 3: the\n"
+    "budget was spent below --target-f1.\n";
 
 int fail(const Status& st) { return command_failure("train", st); }
 
@@ -41,7 +44,7 @@ struct Progress {
   LearnerTelemetry learner;
   bool have_learner = false;
   std::map<std::string, ActorTelemetry> actors;
-  float last_return = 0, last_f1 = -1, last_eval_f1 = -1;
+  float last_return = 0, last_f1 = -1, last_eval_f1 = -1, best_eval_f1 = -1;
   uint64_t episodes = 0;
 };
 
@@ -49,6 +52,7 @@ int run(int argc, char** argv) {
   const std::vector<FlagSpec> flags = job_flags({
       {"actors", true, "actor processes (default: cores - 1, at least 1)"},
       {"eval-every", true, "actor 0 evaluates every Nth episode (default 4)"},
+      {"progress-csv", true, "append a CSV row per progress line to FILE (learning curves)"},
   });
   auto parsed = parse_command("train", argc, argv, 2, flags, kUsage);
   if (auto* code = std::get_if<int>(&parsed)) return *code;
@@ -116,6 +120,7 @@ int run(int argc, char** argv) {
         ++progress.episodes;
         if (e.mode == EpisodeMode::kEval) {
           progress.last_eval_f1 = e.f1;
+          progress.best_eval_f1 = std::max(progress.best_eval_f1, e.f1);
         } else {
           progress.last_return = e.episode_return;
           progress.last_f1 = e.f1;
@@ -151,6 +156,17 @@ int run(int argc, char** argv) {
   std::fprintf(stderr, "pianola train: job %s, %lld actors, checkpoints in %s\n", job.c_str(), *nactors,
                args->get("out")->c_str());
 
+  // Learning curves: a row per progress line, with the CPU seconds of every child so far (an actor
+  // that exits leaves its last reading behind).
+  std::FILE* csv = nullptr;
+  if (auto path = args->get("progress-csv")) {
+    csv = std::fopen(path->c_str(), "a");
+    if (!csv) return fail(unavailable("cannot open --progress-csv " + *path + " for appending"));
+    if (std::ftell(csv) == 0)
+      std::fprintf(csv, "wall_s,env_steps,updates,updates_per_env_step,eval_f1,best_eval_f1,cpu_s,actors_held\n");
+  }
+  std::map<pid_t, double> child_cpu;  // latest reading per child pid
+  const auto t_start = Clock::now();
   std::optional<int> learner_rc;
   auto last_print = Clock::now();
   bool stopping = false;
@@ -182,6 +198,20 @@ int run(int argc, char** argv) {
         held /= static_cast<double>(progress.actors.size());
       }
       const auto& l = progress.learner;
+      if (csv) {
+        auto read_cpu = [&](pid_t pid) { child_cpu[pid] = std::max(child_cpu[pid], process_cpu_s(pid)); };
+        read_cpu(learner->pid());
+        for (auto& a : actors)
+          if (a) read_cpu(a->pid());
+        double cpu = 0;
+        for (const auto& [pid, c] : child_cpu) cpu += c;
+        std::fprintf(csv, "%.1f,%llu,%llu,%.4f,%.4f,%.4f,%.1f,%.3f\n",
+                     std::chrono::duration<double>(Clock::now() - t_start).count(),
+                     static_cast<unsigned long long>(l.env_steps), static_cast<unsigned long long>(l.learner_steps),
+                     l.updates_per_insert, std::max(0.0f, progress.last_eval_f1), std::max(0.0f, progress.best_eval_f1),
+                     cpu, held);
+        std::fflush(csv);
+      }
       std::fprintf(stderr,
                    "steps %llu, updates %llu (%.0f/s, idle %.0f%%), %.3f updates/step (target %.3f, %s), replay %llu, "
                    "%zu actors %.0f steps/s (held %.0f%%, inference %.3f ms), return %.1f, F1 %.3f, eval F1 %.3f, "
@@ -201,6 +231,7 @@ int run(int argc, char** argv) {
     if (a && !a->wait(std::chrono::seconds(10))) a->signal(SIGKILL);
   if (store.ok() && !store->wait(std::chrono::seconds(10))) store->signal(SIGKILL);
   reader.join();
+  if (csv) std::fclose(csv);
   std::printf("%s", report.c_str());
   std::fprintf(stderr, "pianola train: learner exited with %d; %d actor restarts\n", *learner_rc, restarts);
   if (*learner_rc == 3) std::fprintf(stderr, "pianola train: the budget is spent below the target F1\n");
