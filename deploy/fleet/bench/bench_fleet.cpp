@@ -32,8 +32,10 @@ constexpr const char* kUsage =
     "\n"
     "Starts one learner and N actors (default: cores - 1) on the built-in song twinkle with the\n"
     "reference DroQ sizes, waits for the warm-up to end, then measures for S seconds (default 20).\n"
-    "Baseline: the same env stepped alone on one core in this run. Targets: learner idle fraction 0\n"
-    "(it never waits for data), actor inference <= 0.2 ms per step.\n";
+    "Baseline: the same env stepped alone on one core in this run. Reports the achieved update-to-data\n"
+    "ratio against the configured one (droq.updates_per_step; held by the learner's credit unless\n"
+    "learner.collection=unthrottled) and the share of time actors were held back. Targets: achieved\n"
+    "ratio within 10 % of the configured one, learner idle <= 5 %, actor inference <= 0.2 ms per step.\n";
 
 int fail(const Status& st) { return command_failure("bench fleet", st); }
 
@@ -97,6 +99,9 @@ int bench_fleet_main(int argc, char** argv) {
   std::mutex mu;
   std::vector<LearnerTelemetry> learner;
   std::map<std::string, ActorTelemetry> actors;
+  bool measuring = false;
+  double held_sum = 0;
+  size_t held_n = 0;
   SubscribeOptions<LearnerTelemetry> lo;
   lo.want = [&](const LearnerTelemetry& t) { return t.job_id == job; };
   auto lsub = (*bus)->subscribe<LearnerTelemetry>(
@@ -113,6 +118,7 @@ int bench_fleet_main(int argc, char** argv) {
       [&](const ActorTelemetry& t) {
         std::lock_guard lock(mu);
         actors[t.actor_id] = t;
+        if (measuring) held_sum += t.credit_wait_fraction, ++held_n;
       },
       ao);
   if (!lsub.ok()) return fail(lsub.status());
@@ -145,6 +151,7 @@ int bench_fleet_main(int argc, char** argv) {
     std::lock_guard lock(mu);
     first = learner.size();
     if (!learner.empty()) env0 = learner.back().env_steps, upd0 = learner.back().learner_steps;
+    measuring = true;
   }
   const auto t0 = Clock::now();
   std::this_thread::sleep_for(std::chrono::duration<double>(*seconds));
@@ -152,8 +159,13 @@ int bench_fleet_main(int argc, char** argv) {
   double idle = 0, lag = 0, inference = 0, actor_rate = 0;
   uint64_t env1 = 0, upd1 = 0, dropped = 0;
   size_t n = 0;
+  double target = 0, held = 0;
+  bool held_mode = false;
   {
     std::lock_guard lock(mu);
+    measuring = false;
+    held = held_n ? held_sum / static_cast<double>(held_n) : 0.0;
+    if (!learner.empty()) target = learner.back().target_updates_per_insert, held_mode = learner.back().held;
     for (size_t i = first; i < learner.size(); ++i, ++n) idle += learner[i].idle_fraction, lag += learner[i].policy_lag;
     if (!learner.empty())
       env1 = learner.back().env_steps, upd1 = learner.back().learner_steps, dropped = learner.back().dropped_samples;
@@ -172,21 +184,28 @@ int bench_fleet_main(int argc, char** argv) {
   lag /= static_cast<double>(n);
   const double env_rate = static_cast<double>(env1 - env0) / dt, upd_rate = static_cast<double>(upd1 - upd0) / dt;
   const double per_actor = env_rate / static_cast<double>(*nactors);
+  const double achieved = env_rate > 0 ? upd_rate / env_rate : 0.0;
   if (args->has("json")) {
     std::printf(
         "{\"actors\":%lld,\"seconds\":%.1f,\"env_steps_per_s\":%.1f,\"env_steps_per_s_per_actor\":%.1f,"
         "\"single_env_steps_per_s\":%.1f,\"per_actor_over_single\":%.3f,\"updates_per_s\":%.2f,"
-        "\"updates_per_env_step\":%.4f,\"learner_idle_fraction\":%.4f,\"policy_lag\":%.2f,\"inference_ms\":%.4f,"
-        "\"dropped\":%llu,\"targets\":{\"learner_idle_fraction\":0,\"inference_ms_max\":0.2}}\n",
-        *nactors, dt, env_rate, per_actor, baseline, per_actor / baseline, upd_rate,
-        env_rate > 0 ? upd_rate / env_rate : 0.0, idle, lag, inference, static_cast<unsigned long long>(dropped));
+        "\"updates_per_env_step\":%.4f,\"target_updates_per_env_step\":%.4f,\"collection\":\"%s\","
+        "\"achieved_over_target\":%.3f,\"actors_held_fraction\":%.4f,\"learner_idle_fraction\":%.4f,"
+        "\"policy_lag\":%.2f,\"inference_ms\":%.4f,\"dropped\":%llu,\"targets\":{\"achieved_over_target\":[0.9,1.1],"
+        "\"learner_idle_fraction_max\":0.05,\"inference_ms_max\":0.2}}\n",
+        *nactors, dt, env_rate, per_actor, baseline, per_actor / baseline, upd_rate, achieved, target,
+        held_mode ? "held" : "unthrottled", target > 0 ? achieved / target : 0.0, held, idle, lag, inference,
+        static_cast<unsigned long long>(dropped));
   } else {
     std::printf("one learner + %lld actors, %.0f s after warm-up, reference sizes\n", *nactors, dt);
     std::printf("env steps/s:        %8.1f fleet, %.1f per actor (actors report %.1f)\n", env_rate, per_actor,
                 actor_rate);
     std::printf("single env (1 core):%8.1f  -> per actor / single: %.3f\n", baseline, per_actor / baseline);
-    std::printf("learner:            %8.2f updates/s (%.4f per env step), idle %.1f%% (target 0: never waits)\n",
-                upd_rate, env_rate > 0 ? upd_rate / env_rate : 0.0, 100 * idle);
+    std::printf("learner:            %8.2f updates/s, idle %.1f%% (target <= 5%%)\n", upd_rate, 100 * idle);
+    std::printf("ratio:              %8.4f updates per env step, configured %.4f (%s): achieved/configured %.3f "
+                "(target 0.9-1.1)\n",
+                achieved, target, held_mode ? "held" : "unthrottled", target > 0 ? achieved / target : 0.0);
+    std::printf("actors held back:   %8.1f%% of their time (waiting for the learner's credit)\n", 100 * held);
     std::printf("actors' inference:  %8.4f ms per step (target <= 0.2)\n", inference);
     std::printf("policy lag:         %8.2f versions; dropped %llu\n", lag, static_cast<unsigned long long>(dropped));
   }
