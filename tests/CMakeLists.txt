@@ -8,7 +8,10 @@ include(GoogleTest)
 set(PIANOLA_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared directory (reference/, music/)")
 
 function(pianola_test name domain)
-  cmake_parse_arguments(T "SERIAL" "" "LIBS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "TIMEOUT" "LIBS" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 180)
+  endif()
   add_executable(${name} ${T_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE pianola_common pianola_dds pianola_checkpoint pianola_cli ${T_LIBS} GTest::gtest GTest::gtest_main pianola_warnings)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
@@ -20,7 +23,7 @@ function(pianola_test name domain)
   if(T_SERIAL)
     set(serial TRUE)
   endif()
-  gtest_discover_tests(${name} PROPERTIES TIMEOUT 180 RUN_SERIAL ${serial} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp common/config_test.cpp)
@@ -65,6 +68,9 @@ pianola_test(learner_droq_losses_test 0 learner/droq_losses_test.cpp LIBS pianol
 target_compile_options(learner_droq_losses_test PRIVATE ${TORCH_CXX_FLAGS})
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
+# A specialist learns the easiest built-in task (`pianola train` + `pianola eval`, real processes):
+# a few minutes, serial so that it has the machine's two cores.
+pianola_test(learner_learning_test 74 SERIAL TIMEOUT 600 learner/learning_test.cpp)
 # the learner service in process resuming with its replay file (real topic names: SERIAL).
 pianola_test(learner_resume_test 73 SERIAL learner/resume_test.cpp LIBS pianola_learner pianola_music)
 pianola_test(scheduler_store_test 0 scheduler/store_test.cpp LIBS pianola_scheduler pianola_music)
