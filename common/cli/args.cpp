@@ -40,6 +40,13 @@ Result<Args> Args::parse(int argc, char** argv, int first, const std::vector<Fla
       if (!applied.ok()) return applied.status();
       continue;
     }
+    // A repeated --set adds its settings to the earlier ones (a later value of a key wins, as within
+    // one --set); any other flag given twice is an error, not a silent override.
+    if (auto it = a.values_.find(name); it != a.values_.end()) {
+      if (name != "set") return invalid_argument("flag --" + name + " is given twice; give it once");
+      it->second += "," + value.value_or("");
+      continue;
+    }
     a.values_[name] = value.value_or("");
   }
   return a;

@@ -139,10 +139,21 @@ TEST(Validate, ManifestChunkCountsMustAgree) {
 }
 
 Result<Args> parse_words(std::vector<std::string> words) {
-  const std::vector<FlagSpec> flags = {{"count", true, ""}, {"json", false, ""}};
+  const std::vector<FlagSpec> flags = {{"count", true, ""}, {"json", false, ""}, {"set", true, ""}};
   std::vector<char*> argv;
   for (auto& w : words) argv.push_back(w.data());
   return Args::parse(static_cast<int>(argv.size()), argv.data(), 2, flags, true);
+}
+
+// A second --set adds to the first (it used to replace it silently: `--set A --set B` lost A);
+// any other flag given twice is refused.
+TEST(Args, RepeatedSetMergesAndOtherRepeatsAreRefused) {
+  auto a = parse_words({"pianola", "x", "--set", "droq.hidden=32,droq.lr=1", "--set=droq.lr=2"});
+  ASSERT_TRUE(a.ok()) << a.status().message();
+  EXPECT_EQ(*a->get("set"), "droq.hidden=32,droq.lr=1,droq.lr=2");
+  auto twice = parse_words({"pianola", "x", "--count", "1", "--count", "2"});
+  ASSERT_FALSE(twice.ok());
+  EXPECT_NE(twice.status().message().find("--count is given twice"), std::string::npos) << twice.status().message();
 }
 
 TEST(Args, FlagsDdsOptionsAndErrors) {

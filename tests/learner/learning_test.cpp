@@ -23,7 +23,8 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
 constexpr double kBar = 0.5;  // evaluation F1 a trained specialist must reach; untrained: 0
-constexpr const char* kNet = "droq.hidden=64,droq.layers=2,droq.batch_size=64,droq.warmup_steps=1000";
+constexpr const char* kNet =
+    "droq.hidden=64,droq.layers=2,droq.batch_size=64,droq.warmup_steps=1000,droq.updates_per_step=1";
 
 double number_after(const std::string& text, const std::string& key) {
   const auto p = text.rfind("\"" + key + "\":");
