@@ -12,4 +12,12 @@ export PATH="$PWD/build/install/bin:$PATH"
 # a learner and (cores - 1) actors on loopback DDS, training one specialist per clip of the built-in
 # songs (generated in code, no files needed), with live progress. Ctrl-C stops cleanly; rerunning
 # resumes from the database and checkpoints in build/quickstart.
-pianola up --out build/quickstart --steps "${PIANOLA_QUICKSTART_STEPS:-10000}"
+# By default one song, middle_c (one note held for a second): a job that learns to play within minutes
+# here and stops at eval F1 0.8. PIANOLA_QUICKSTART_SONGS=all (or a list) trains more of the
+# built-in set (each job up to 250k env steps: about half an hour of a core per job).
+songs="${PIANOLA_QUICKSTART_SONGS:-middle_c}"
+if [[ "$songs" == all ]]; then
+  pianola up --out build/quickstart
+else
+  pianola up --out build/quickstart --songs "$songs"
+fi

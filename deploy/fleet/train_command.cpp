@@ -25,19 +25,25 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
     "usage: pianola train (--song FILE | --builtin NAME) [--clip K] --out DIR [--actors N] [--steps S]\n"
-    "                     [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
-    "                     [--eval-every N] [--updates U] [--progress-csv FILE] [DDS flags]\n"
+    "                     [--updates U] [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
+    "                     [--eval-every N] [--progress-csv FILE] [DDS flags]\n"
     "\n"
     "Trains one specialist on one clip: starts `pianola learner` and N `pianola actor` processes on\n"
     "this machine (restarting actors that die) and a checkpoint store (`pianola ckpt serve DIR`),\n"
     "prints progress every 2 s, and a report when the\n"
     "learner finishes. Ctrl-C stops cleanly (the learner checkpoints first); running it again with the\n"
-    "same --out resumes. With --progress-csv it also appends one row per progress line to FILE:\n"
+    "same --out resumes. Budgets: --updates (default 60000) and --steps (env steps, default no limit);\n"
+    "it stops earlier at --target-f1 (default 0.9; 0: none). With --progress-csv it also appends one row per progress "
+    "line to FILE:\n"
     "wall_s,env_steps,updates,updates_per_env_step,eval_f1,best_eval_f1,cpu_s,actors_held (cpu_s: the\n"
     "learner's and actors' CPU seconds so far, for learning per core-hour). Exit status 3: the\n"
     "budget was spent below --target-f1.\n";
 
 int fail(const Status& st) { return command_failure("train", st); }
+
+constexpr const char* kDefaultSteps = "1000000000000";
+constexpr const char* kDefaultUpdates = "60000";
+constexpr const char* kDefaultTargetF1 = "0.9";
 
 struct Progress {
   std::mutex mu;
@@ -78,6 +84,12 @@ int run(int argc, char** argv) {
                            "config", "set", "reward", "hand", "checkpoint-every"}) {
     if (auto v = args->get(pass)) learner_argv.insert(learner_argv.end(), {std::string("--") + pass, *v});
   }
+  // train's own defaults: run until the specialist plays (eval F1 0.9) or 60k updates are spent
+  // (about 30 minutes of one CPU core), whatever the env steps; see the README for what a default
+  // run reaches on a 2-core machine.
+  for (const auto& [flag, value] :
+       {std::pair{"steps", kDefaultSteps}, {"updates", kDefaultUpdates}, {"target-f1", kDefaultTargetF1}})
+    if (!args->has(flag)) learner_argv.insert(learner_argv.end(), {std::string("--") + flag, value});
   learner_argv.insert(learner_argv.end(), dds.begin(), dds.end());
   auto actor_argv = [&](int i) {
     std::vector<std::string> a = {exe, "actor", "--job", job, "--actor-id", job + "/actor-" + std::to_string(i)};

@@ -58,8 +58,8 @@ int run(int argc, char** argv) {
   const std::vector<FlagSpec> flags = {
       {"out", true, "directory for the database, checkpoints and logs (default ./pianola-up)"},
       {"songs", true, "built-in songs, comma-separated (default: all of them)"},
-      {"steps", true, "env-step budget per job (default 20000)"},
-      {"target-f1", true, "a job also succeeds once an evaluation reaches this F1 (default 0: off)"},
+      {"steps", true, "env-step budget per job (default 250000)"},
+      {"target-f1", true, "a job succeeds once an evaluation reaches this F1 (default 0.8; 0: on its budget)"},
       {"learners", true, "learner processes (default 1)"},
       {"actors", true, "actor processes (default: cores - learners, at least 1)"},
       {"set", true, "learner/task settings, k=v,... (droq.*, scene.*, task.*)"},
@@ -72,8 +72,10 @@ int run(int argc, char** argv) {
   if (auto* code = std::get_if<int>(&parsed)) return *code;
   const Args* args = &std::get<Args>(parsed);
   const long long cores = std::max(1L, sysconf(_SC_NPROCESSORS_ONLN));
-  auto steps = args->get_int("steps", 20000, 1, 1LL << 50);
-  auto target = args->get_double("target-f1", 0);
+  // A job either plays (an evaluation at F1 0.8) or ends below its target after 250k env steps
+  // (about 60k updates at the default ratio: some 35 minutes of one CPU core).
+  auto steps = args->get_int("steps", 250000, 1, 1LL << 50);
+  auto target = args->get_double("target-f1", 0.8);
   auto nlearners = args->get_int("learners", 1, 1, 256);
   auto lease = args->get_double("lease", 30);
   auto ckpt_every = args->get_double("checkpoint-every", 30);

@@ -343,7 +343,7 @@ TEST(Fleet, TrainEndToEndThenEvalTheCheckpoint) {
   // that eval loads (common/policy/policy.h).
   const std::string config = std::string(kSmall) + ",droq.log_std_min=-5,droq.log_std_max=1";
   ChildProcess train = spawn({"train", "--builtin", "middle_c", "--job", job, "--out", out, "--actors", "2", "--steps",
-                              "3000", "--set", config, "--checkpoint-every", "1"},
+                              "3000", "--target-f1", "0", "--set", config, "--checkpoint-every", "1"},
                              true);
   const std::string report = train.read_stdout();
   ASSERT_EQ(train.wait(240s).value_or(-1), 0) << report;

@@ -54,9 +54,9 @@ TEST(Learning, ASpecialistPassesABarTheUntrainedPolicyCannotReach) {
   const std::string out = testing::temp_dir("learning");
   // The untrained policy: a run whose budget (1 env step) ends before its first update checkpoints
   // the initial weights.
-  ChildProcess untrained = testing::spawn_pianola(
-      {"train", "--builtin", "middle_c", "--out", out + "/untrained", "--actors", "1", "--steps", "1", "--set", kNet},
-      true);
+  ChildProcess untrained = testing::spawn_pianola({"train", "--builtin", "middle_c", "--out", out + "/untrained",
+                                                   "--actors", "1", "--steps", "1", "--target-f1", "0", "--set", kNet},
+                                                  true);
   const std::string u = untrained.read_stdout();
   ASSERT_EQ(untrained.wait(120s).value_or(-1), 0) << u;
   EXPECT_EQ(number_after(u, "updates"), 0) << u;

@@ -232,19 +232,23 @@ TEST(LeaseFleet, KilledLearnersJobIsReleasedAndResumedFromItsCheckpointElsewhere
 
 TEST(LeaseFleet, UpRunsTheBuiltInSetToTheEndAndASecondRunResumesIt) {
   const std::string dir = temp_dir("up");
-  ChildProcess up = spawn({"up", "--out", dir, "--songs", "middle_c,c_major_scale_right", "--steps", "1500", "--set",
-                           kSmall, "--actors", "1", "--lease", "5"},
+  // A target no 1500-step run reaches: both jobs finish below it (not succeeded), and up says so.
+  ChildProcess up = spawn({"up", "--out", dir, "--songs", "middle_c,c_major_scale_right", "--steps", "1500",
+                           "--target-f1", "0.999", "--set", kSmall, "--actors", "1", "--lease", "5"},
                           true, dir + "-up.log");
   const std::string out = up.read_stdout();
   ASSERT_EQ(up.wait(300s).value_or(-1), 0) << out << read_text(dir + "-up.log");
-  EXPECT_NE(out.find("succeeded"), std::string::npos) << out;
+  EXPECT_NE(out.find("below_target"), std::string::npos) << out;
+  EXPECT_EQ(out.find(" succeeded "), std::string::npos) << "no job may succeed below its target: " << out;
+  EXPECT_NE(read_text(dir + "-up.log").find("0 succeeded, 2 below target"), std::string::npos)
+      << read_text(dir + "-up.log");
   const std::string log = read_text(dir + "-up.log");
   EXPECT_NE(log.find("every job finished"), std::string::npos) << log;
   // Both jobs trained to their budget and left checkpoints.
   for (const char* j : {"q000001-0", "q000001-1"}) EXPECT_TRUE(fs::exists(fs::path(dir) / "checkpoints" / j)) << j;
   // Again: the same submission is found in the database, nothing new is trained.
-  ChildProcess again = spawn({"up", "--out", dir, "--songs", "middle_c,c_major_scale_right", "--steps", "1500", "--set",
-                              kSmall, "--actors", "1", "--lease", "5"},
+  ChildProcess again = spawn({"up", "--out", dir, "--songs", "middle_c,c_major_scale_right", "--steps", "1500",
+                              "--target-f1", "0.999", "--set", kSmall, "--actors", "1", "--lease", "5"},
                              true, dir + "-up2.log");
   (void)again.read_stdout();
   ASSERT_EQ(again.wait(120s).value_or(-1), 0) << read_text(dir + "-up2.log");
