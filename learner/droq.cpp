@@ -5,6 +5,7 @@
 #include "learner/droq.h"
 
 #include <ATen/CPUGeneratorImpl.h>
+#include <ATen/Parallel.h>
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -13,6 +14,9 @@
 #include <numbers>
 #include <string>
 #include <utility>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include <torch/autograd.h>
 #include <torch/cuda.h>
@@ -110,19 +114,54 @@ struct ParamSet {
   }
 };
 
-// torch.optim.Adam's arithmetic on a flat parameter buffer, with decoupled weight decay.
+// torch.optim.Adam's arithmetic on a flat parameter buffer, with decoupled weight decay, in one
+// pass over the buffers (the ATen form, eight whole-buffer ops plus two for Polyak, is memory-bound
+// and cost ~6 % of an update). Optionally folds the Polyak update of a target buffer into the same
+// pass: target <- (1 - tau) target + tau p, with p the updated parameter.
 struct Adam {
   Tensor exp_avg, exp_avg_sq;
-  Tensor denom;  // scratch, not state
   int64_t step = 0;
 
   void init(const ParamSet& p) {
     exp_avg = torch::zeros_like(p.flat);
     exp_avg_sq = torch::zeros_like(p.flat);
-    denom = torch::empty_like(p.flat);
     step = 0;
   }
-  void apply(Tensor& flat, const Tensor& grad, const DroqConfig& c, double weight_decay) {
+  void apply(Tensor& flat, const Tensor& grad, const DroqConfig& c, double weight_decay, Tensor* target = nullptr,
+             double tau = 0) {
+    if (!flat.is_cpu()) return apply_aten(flat, grad, c, weight_decay, target, tau);
+    PIANOLA_CHECK(flat.is_contiguous() && grad.is_contiguous() && grad.numel() == flat.numel(),
+                  "Adam: flat buffers expected");
+    ++step;
+    const double bias_correction1 = 1.0 - std::pow(c.adam_beta1, static_cast<double>(step));
+    const double bias_correction2 = 1.0 - std::pow(c.adam_beta2, static_cast<double>(step));
+    const Coefficients k{static_cast<float>(1.0 - c.lr * weight_decay),
+                         static_cast<float>(c.adam_beta1),
+                         static_cast<float>(1.0 - c.adam_beta1),
+                         static_cast<float>(c.adam_beta2),
+                         static_cast<float>(1.0 - c.adam_beta2),
+                         static_cast<float>(1.0 / std::sqrt(bias_correction2)),
+                         static_cast<float>(c.adam_eps),
+                         static_cast<float>(-c.lr / bias_correction1),
+                         static_cast<float>(1.0 - tau),
+                         static_cast<float>(tau)};
+    float* p = flat.data_ptr<float>();
+    const float* g = grad.data_ptr<float>();
+    float* m = exp_avg.data_ptr<float>();
+    float* v = exp_avg_sq.data_ptr<float>();
+    float* t = target != nullptr ? target->data_ptr<float>() : nullptr;
+    at::parallel_for(0, flat.numel(), 1 << 15, [&](int64_t begin, int64_t end) {
+      int64_t i = begin;
+#if defined(__SSE2__)
+      // 4 lanes with SSE (x86-64's baseline): -O2 does not vectorize a loop with sqrt (errno).
+      for (; i + 4 <= end; i += 4) lanes4(k, p + i, g + i, m + i, v + i, t ? t + i : nullptr);
+#endif
+      for (; i < end; ++i) lane(k, p + i, g + i, m + i, v + i, t ? t + i : nullptr);
+    });
+  }
+  // The ATen form of apply() (not on the CPU).
+  void apply_aten(Tensor& flat, const Tensor& grad, const DroqConfig& c, double weight_decay, Tensor* target,
+                  double tau) {
     torch::NoGradGuard no_grad;
     ++step;
     if (weight_decay > 0) flat.mul_(1.0 - c.lr * weight_decay);
@@ -130,10 +169,41 @@ struct Adam {
     exp_avg_sq.mul_(c.adam_beta2).addcmul_(grad, grad, 1.0 - c.adam_beta2);
     const double bias_correction1 = 1.0 - std::pow(c.adam_beta1, static_cast<double>(step));
     const double bias_correction2 = 1.0 - std::pow(c.adam_beta2, static_cast<double>(step));
-    at::sqrt_out(denom, exp_avg_sq);
-    denom.div_(std::sqrt(bias_correction2)).add_(c.adam_eps);
+    const Tensor denom = exp_avg_sq.sqrt().div_(std::sqrt(bias_correction2)).add_(c.adam_eps);
     flat.addcdiv_(exp_avg, denom, -c.lr / bias_correction1);
+    if (target != nullptr) polyak(*target, flat, tau);
   }
+
+ private:
+  struct Coefficients {
+    float decay, beta1, one_minus_beta1, beta2, one_minus_beta2, inv_sqrt_bc2, eps, step_size, keep, tau;
+  };
+  static void lane(const Coefficients& k, float* p, const float* g, float* m, float* v, float* t) {
+    const float mj = *m * k.beta1 + k.one_minus_beta1 * *g;
+    const float vj = *v * k.beta2 + k.one_minus_beta2 * *g * *g;
+    *m = mj;
+    *v = vj;
+    *p = *p * k.decay + k.step_size * (mj / (std::sqrt(vj) * k.inv_sqrt_bc2 + k.eps));
+    if (t != nullptr) *t = *t * k.keep + k.tau * *p;
+  }
+#if defined(__SSE2__)
+  static void lanes4(const Coefficients& k, float* p, const float* g, float* m, float* v, float* t) {
+    const __m128 gj = _mm_loadu_ps(g);
+    const __m128 mj =
+        _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(m), _mm_set1_ps(k.beta1)), _mm_mul_ps(_mm_set1_ps(k.one_minus_beta1), gj));
+    const __m128 vj = _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(v), _mm_set1_ps(k.beta2)),
+                                 _mm_mul_ps(_mm_mul_ps(_mm_set1_ps(k.one_minus_beta2), gj), gj));
+    _mm_storeu_ps(m, mj);
+    _mm_storeu_ps(v, vj);
+    const __m128 denom = _mm_add_ps(_mm_mul_ps(_mm_sqrt_ps(vj), _mm_set1_ps(k.inv_sqrt_bc2)), _mm_set1_ps(k.eps));
+    const __m128 pj = _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(p), _mm_set1_ps(k.decay)),
+                                 _mm_mul_ps(_mm_set1_ps(k.step_size), _mm_div_ps(mj, denom)));
+    _mm_storeu_ps(p, pj);
+    if (t != nullptr)
+      _mm_storeu_ps(t,
+                    _mm_add_ps(_mm_mul_ps(_mm_loadu_ps(t), _mm_set1_ps(k.keep)), _mm_mul_ps(_mm_set1_ps(k.tau), pj)));
+  }
+#endif
 };
 
 // Indices of one critic's parameters inside its ParamSet.
@@ -384,8 +454,8 @@ struct DroqAgent::Impl {
       const Tensor qs = critics(critic.views, torch::cat({obs, action}, 1));
       const Tensor loss = critic_loss(qs, y);
       const Tensor grad = flat_grad(loss, critic.views);
-      critic_adam.apply(critic.flat, grad, config, config.weight_decay);
-      polyak(target.flat, critic.flat, config.tau);
+      // Adam with the Polyak update of the target critics folded into the same pass (polyak()'s rule).
+      critic_adam.apply(critic.flat, grad, config, config.weight_decay, &target.flat, config.tau);
       torch::NoGradGuard no_grad;
       stats.critic_loss = loss.item<float>();
       stats.q_mean = qs.mean().item<float>();
