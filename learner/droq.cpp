@@ -77,57 +77,31 @@ bool parse_u64(const std::string& s, uint64_t& out) {
   return !s.empty() && ec == std::errc() && ptr == s.data() + s.size();
 }
 
-// Parameters of one network family in one flat float tensor. Autograd sees blocks: shaped views of
-// `flat` (a critic family stacks its critics, [C, ...], so that a layer of every critic is one batched
-// product). The checkpoint sees entries: named tensors inside the blocks, each a contiguous range of
-// `flat`, stored transposed where the block needs it (a critic weight [out, in] is kept as [in, out]).
+// Parameters of one network family in one flat float tensor; each parameter is a view of it.
 struct ParamSet {
-  // Entries, in checkpoint order.
   std::vector<std::string> names;
-  std::vector<std::vector<int64_t>> shapes;  // checkpoint shapes
+  std::vector<std::vector<int64_t>> shapes;
   std::vector<int64_t> offsets, numels;
-  std::vector<bool> transposed;  // stored as shape reversed (2-d entries only)
-  // Blocks, in `flat` order.
-  std::vector<std::vector<int64_t>> block_shapes;
-  std::vector<int64_t> block_offsets;
   int64_t numel = 0;
   Tensor flat;                // [numel]
-  std::vector<Tensor> views;  // the blocks, views of flat; leaves with requires_grad when trainable
+  std::vector<Tensor> views;  // shaped views of flat; leaves with requires_grad when trainable
 
-  static int64_t count(const std::vector<int64_t>& shape) {
+  int add(std::string name, std::vector<int64_t> shape) {
     int64_t n = 1;
     for (int64_t d : shape) n *= d;
-    return n;
-  }
-  int add_block(std::vector<int64_t> shape) {
-    block_offsets.push_back(numel);
-    numel += count(shape);
-    block_shapes.push_back(std::move(shape));
-    return static_cast<int>(block_shapes.size()) - 1;
-  }
-  void add_entry(std::string name, std::vector<int64_t> shape, int64_t offset, bool transpose) {
     names.push_back(std::move(name));
-    numels.push_back(count(shape));
     shapes.push_back(std::move(shape));
-    offsets.push_back(offset);
-    transposed.push_back(transpose);
+    offsets.push_back(numel);
+    numels.push_back(n);
+    numel += n;
+    return static_cast<int>(names.size()) - 1;
   }
-  // A block holding one entry.
-  int add(std::string name, std::vector<int64_t> shape) {
-    const int block = add_block(shape);
-    add_entry(std::move(name), std::move(shape), block_offsets.back(), false);
-    return block;
-  }
-  // Entry i of `buffer` (flat, or an Adam moment) in its checkpoint shape; a view.
-  Tensor slice(const Tensor& buffer, size_t i) const {
-    const Tensor range = buffer.narrow(0, offsets[i], numels[i]);
-    return transposed[i] ? range.view({shapes[i][1], shapes[i][0]}).t() : range.view(shapes[i]);
-  }
-  // (Re)creates the block views of `flat`.
+  Tensor slice(const Tensor& buffer, size_t i) const { return buffer.narrow(0, offsets[i], numels[i]).view(shapes[i]); }
+  // (Re)creates the views of `flat`.
   void make_views(bool trainable) {
     views.clear();
-    for (size_t i = 0; i < block_shapes.size(); ++i) {
-      Tensor v = flat.narrow(0, block_offsets[i], count(block_shapes[i])).view(block_shapes[i]);
+    for (size_t i = 0; i < names.size(); ++i) {
+      Tensor v = slice(flat, i);
       if (trainable) v.requires_grad_(true);
       views.push_back(v);
     }
@@ -232,14 +206,13 @@ struct Adam {
 #endif
 };
 
-// Blocks of the stacked critics (C critics): fc_w[l] [C, in, hidden] (transposed weights),
-// fc_b[l], ln_w[l], ln_b[l] [C, 1, hidden], out_w [C, hidden, 1], out_b [C, 1, 1].
+// Indices of one critic's parameters inside its ParamSet.
 struct CriticIndex {
   std::vector<int> fc_w, fc_b, ln_w, ln_b;
   int out_w = -1, out_b = -1;
 };
 
-// Blocks (= entries) of the actor.
+// Indices of the actor's parameters.
 struct ActorIndex {
   std::vector<int> fc_w, fc_b;
   int mean_w = -1, mean_b = -1, log_std_w = -1, log_std_b = -1;
@@ -260,7 +233,7 @@ struct DroqAgent::Impl {
   at::Generator gen;
   ParamSet actor, critic, target, temperature;
   ActorIndex actor_index;
-  CriticIndex critic_index;  // the same blocks in `critic` and `target`
+  std::vector<CriticIndex> critic_index;  // same indices in `critic` and `target`
   Adam actor_adam, critic_adam, temperature_adam;
   uint64_t updates = 0;
   double target_entropy = 0;
@@ -282,67 +255,40 @@ struct DroqAgent::Impl {
     actor_index.log_std_w = actor.add("actor.log_std.weight", {a, h});
     actor_index.log_std_b = actor.add("actor.log_std.bias", {a});
 
-    const int64_t c = config.num_critics;
     for (ParamSet* set : {&critic, &target}) {
       ParamSet& ps = *set;
-      CriticIndex ci;
-      in = o + a;
-      for (int l = 0; l < config.layers; ++l) {
-        ci.fc_w.push_back(ps.add_block({c, in, h}));
-        ci.fc_b.push_back(ps.add_block({c, 1, h}));
-        if (config.layer_norm) {
-          ci.ln_w.push_back(ps.add_block({c, 1, h}));
-          ci.ln_b.push_back(ps.add_block({c, 1, h}));
-        }
-        in = h;
-      }
-      ci.out_w = ps.add_block({c, h, 1});
-      ci.out_b = ps.add_block({c, 1, 1});
-      // Entries per critic, in the checkpoint's order: critic i's slice of each block.
       const std::string family = set == &critic ? "critic" : "target_critic";
-      auto entry = [&](const std::string& name, int block, std::vector<int64_t> shape, int64_t i, bool transpose) {
-        const int64_t per_critic = ParamSet::count(shape);
-        ps.add_entry(name, std::move(shape), ps.block_offsets[static_cast<size_t>(block)] + i * per_critic, transpose);
-      };
-      for (int64_t i = 0; i < c; ++i) {
+      for (int i = 0; i < config.num_critics; ++i) {
+        CriticIndex ci;
         const std::string p = family + std::to_string(i);
         in = o + a;
-        for (size_t l = 0; l < ci.fc_w.size(); ++l) {
+        for (int l = 0; l < config.layers; ++l) {
           const std::string ls = std::to_string(l);
-          entry(p + ".fc" + ls + ".weight", ci.fc_w[l], {h, in}, i, true);
-          entry(p + ".fc" + ls + ".bias", ci.fc_b[l], {h}, i, false);
+          ci.fc_w.push_back(ps.add(p + ".fc" + ls + ".weight", {h, in}));
+          ci.fc_b.push_back(ps.add(p + ".fc" + ls + ".bias", {h}));
           if (config.layer_norm) {
-            entry(p + ".ln" + ls + ".weight", ci.ln_w[l], {h}, i, false);
-            entry(p + ".ln" + ls + ".bias", ci.ln_b[l], {h}, i, false);
+            ci.ln_w.push_back(ps.add(p + ".ln" + ls + ".weight", {h}));
+            ci.ln_b.push_back(ps.add(p + ".ln" + ls + ".bias", {h}));
           }
           in = h;
         }
-        entry(p + ".out.weight", ci.out_w, {1, h}, i, false);
-        entry(p + ".out.bias", ci.out_b, {1}, i, false);
+        ci.out_w = ps.add(p + ".out.weight", {1, h});
+        ci.out_b = ps.add(p + ".out.bias", {1});
+        if (set == &critic) critic_index.push_back(ci);
       }
-      if (set == &critic) critic_index = ci;
     }
     temperature.add("log_alpha", {1});
   }
 
-  // Entry i: a Xavier-uniform weight (bound sqrt(6 / (fan_in + fan_out))), drawn in its checkpoint
-  // shape (a transposed entry through a copy), or else a LayerNorm scale, set to 1. Biases stay 0.
-  void init_entry(ParamSet& ps, size_t i, bool weight) {
+  // Xavier-uniform weights (bound sqrt(6 / (fan_in + fan_out))), zero biases, LayerNorm scale 1.
+  void init_weights(ParamSet& ps, const std::vector<int>& weights, const std::vector<int>& ones) {
     torch::NoGradGuard no_grad;
-    Tensor dst = ps.slice(ps.flat, i);
-    if (!weight) {
-      dst.fill_(1.0);
-      return;
+    for (int i : weights) {
+      const auto& s = ps.shapes[static_cast<size_t>(i)];
+      const double bound = std::sqrt(6.0 / static_cast<double>(s[0] + s[1]));
+      ps.slice(ps.flat, static_cast<size_t>(i)).uniform_(-bound, bound, gen);
     }
-    const auto& s = ps.shapes[i];
-    const double bound = std::sqrt(6.0 / static_cast<double>(s[0] + s[1]));
-    if (dst.is_contiguous())
-      dst.uniform_(-bound, bound, gen);
-    else
-      dst.copy_(torch::empty(s, cpu_float()).uniform_(-bound, bound, gen));
-  }
-  static bool ends_with(const std::string& s, const std::string& suffix) {
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+    for (int i : ones) ps.slice(ps.flat, static_cast<size_t>(i)).fill_(1.0);
   }
 
   void initialize(uint64_t seed) {
@@ -351,14 +297,14 @@ struct DroqAgent::Impl {
     actor.flat = torch::zeros({actor.numel}, cpu_float());
     critic.flat = torch::zeros({critic.numel}, cpu_float());
     temperature.flat = torch::full({1}, std::log(config.init_temperature), cpu_float());
-    // The old per-critic layout's draw order: the actor's weights, then per critic its weights
-    // (fc0..., out) with its LayerNorm scales set to 1.
-    for (size_t i = 0; i < actor.names.size(); ++i)
-      if (ends_with(actor.names[i], ".weight")) init_entry(actor, i, true);
-    for (size_t i = 0; i < critic.names.size(); ++i) {
-      const std::string& n = critic.names[i];
-      const bool ln = n.find(".ln") != std::string::npos;
-      if (ends_with(n, ".weight")) init_entry(critic, i, !ln);
+    std::vector<int> actor_weights = actor_index.fc_w;
+    actor_weights.push_back(actor_index.mean_w);
+    actor_weights.push_back(actor_index.log_std_w);
+    init_weights(actor, actor_weights, {});
+    for (const CriticIndex& ci : critic_index) {
+      std::vector<int> w = ci.fc_w;
+      w.push_back(ci.out_w);
+      init_weights(critic, w, ci.ln_w);
     }
     actor.flat = actor.flat.to(device);
     critic.flat = critic.flat.to(device);
@@ -404,54 +350,49 @@ struct DroqAgent::Impl {
     return mask.to(device);
   }
 
-  // x [C, B, H]: one mask for all critics, i.i.d. per element as before.
   Tensor dropout(const Tensor& x) {
     if (config.dropout <= 0) return x;
-    return x * dropout_mask(x.size(0) * x.size(1), x.size(2)).view(x.sizes());
+    return x * dropout_mask(x.size(0), x.size(1));
   }
 
   // ---- networks --------------------------------------------------------------------------
 
-  // The stacked critics of `p` (blocks of `critic` or `target`, possibly detached) from the first
-  // layer's pre-activation h [C, B, H] on: every layer of every critic is one batched product.
-  // LayerNorm normalizes each critic's rows, then applies that critic's scale and offset. [B, C].
-  Tensor critic_from_first(const std::vector<Tensor>& p, Tensor h) {
-    const CriticIndex& ci = critic_index;
-    for (size_t l = 0; l < ci.fc_w.size(); ++l) {
-      if (l > 0) h = torch::baddbmm(p[static_cast<size_t>(ci.fc_b[l])], h, p[static_cast<size_t>(ci.fc_w[l])]);
+  // Critic i of `p` (parameters of `critic` or `target`, possibly detached) from the first layer's
+  // pre-activation on.
+  Tensor critic_from_first(const std::vector<Tensor>& p, const CriticIndex& ci, Tensor h) {
+    for (int l = 0; l < config.layers; ++l) {
+      const auto li = static_cast<size_t>(l);
+      if (l > 0) h = torch::addmm(p[static_cast<size_t>(ci.fc_b[li])], h, p[static_cast<size_t>(ci.fc_w[li])].t());
       h = dropout(h);
       if (config.layer_norm)
-        h = torch::addcmul(p[static_cast<size_t>(ci.ln_b[l])],
-                           at::layer_norm(h, {config.hidden}, {}, {}, kLayerNormEps),
-                           p[static_cast<size_t>(ci.ln_w[l])]);
+        h = at::layer_norm(h, {config.hidden}, p[static_cast<size_t>(ci.ln_w[li])], p[static_cast<size_t>(ci.ln_b[li])],
+                           kLayerNormEps);
       h = at::gelu(h);
     }
-    const Tensor q =
-        torch::baddbmm(p[static_cast<size_t>(ci.out_b)], h, p[static_cast<size_t>(ci.out_w)]);  // [C, B, 1]
-    return q.squeeze(2).t();
-  }
-
-  // x [B, n] as the same input of every critic: [C, B, n] without a copy.
-  Tensor for_each_critic(const Tensor& x) const {
-    return x.unsqueeze(0).expand({config.num_critics, x.size(0), x.size(1)});
+    return torch::addmm(p[static_cast<size_t>(ci.out_b)], h, p[static_cast<size_t>(ci.out_w)].t());  // [B, 1]
   }
 
   // Q of every critic on the concatenated (obs, action) input: [B, C].
   Tensor critics(const std::vector<Tensor>& p, const Tensor& obs_act) {
-    const CriticIndex& ci = critic_index;
-    const Tensor h = torch::baddbmm(p[static_cast<size_t>(ci.fc_b[0])], for_each_critic(obs_act),
-                                    p[static_cast<size_t>(ci.fc_w[0])]);
-    return critic_from_first(p, h);
+    std::vector<Tensor> qs;
+    for (const CriticIndex& ci : critic_index) {
+      Tensor h = torch::addmm(p[static_cast<size_t>(ci.fc_b[0])], obs_act, p[static_cast<size_t>(ci.fc_w[0])].t());
+      qs.push_back(critic_from_first(p, ci, h));
+    }
+    return torch::cat(qs, 1);
   }
 
   // Q of every critic where only the action needs a gradient: the first layer is split into its
-  // observation and action rows (of the transposed weight). [B, C].
+  // observation and action columns. [B, C].
   Tensor critics_split(const std::vector<Tensor>& p, const Tensor& obs, const Tensor& act) {
-    const CriticIndex& ci = critic_index;
-    const Tensor& w = p[static_cast<size_t>(ci.fc_w[0])];  // [C, obs + act, H]
-    Tensor h = torch::baddbmm(p[static_cast<size_t>(ci.fc_b[0])], for_each_critic(obs), w.narrow(1, 0, obs_dim));
-    h = torch::baddbmm(h, for_each_critic(act), w.narrow(1, obs_dim, act_dim));
-    return critic_from_first(p, h);
+    std::vector<Tensor> qs;
+    for (const CriticIndex& ci : critic_index) {
+      const Tensor& w = p[static_cast<size_t>(ci.fc_w[0])];
+      Tensor h = torch::addmm(p[static_cast<size_t>(ci.fc_b[0])], obs, w.narrow(1, 0, obs_dim).t());
+      h = torch::addmm(h, act, w.narrow(1, obs_dim, act_dim).t());
+      qs.push_back(critic_from_first(p, ci, h));
+    }
+    return torch::cat(qs, 1);
   }
 
   // The actor's mean and clipped log-std.
@@ -599,8 +540,6 @@ struct DroqAgent::Impl {
   }
 
   // Copies every tensor of `ps` (and its Adam moments) from the archive into new CPU buffers.
-  static torch::TensorOptions cpu() { return torch::TensorOptions().dtype(torch::kFloat32); }
-
   static Status stage_set(const Archive& a, const ParamSet& ps, bool with_adam, std::vector<Tensor>& staged) {
     const char* suffixes[] = {"", ".adam.exp_avg", ".adam.exp_avg_sq"};
     for (int k = 0; k < (with_adam ? 3 : 1); ++k) {
@@ -618,7 +557,7 @@ struct DroqAgent::Impl {
         if (t->values.size() != static_cast<size_t>(ps.numels[i]))
           return corrupt("DroQ state: tensor '" + name + "' has " + std::to_string(t->values.size()) +
                          " values for shape " + shape_string(want));
-        ps.slice(buf, i).copy_(torch::from_blob(const_cast<float*>(t->values.data()), want, cpu()));
+        std::memcpy(buf.data_ptr<float>() + ps.offsets[i], t->values.data(), sizeof(float) * t->values.size());
       }
       staged.push_back(buf);
     }
