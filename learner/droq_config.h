@@ -30,7 +30,7 @@ struct DroqConfig {
   double log_std_min = -20, log_std_max = 2;  // (code)
   int warmup_steps = 5000;                    // env steps of uniform random actions before learning (both)
   int64_t replay_capacity = 1000000;          // transitions (both)
-  double updates_per_step = 1.0;              // (code) UTD 1; the paper's "update interval 2" would be 0.5
+  double updates_per_step = 0.1;              // measured (README, learning): 0.1 learnt most per core-hour; code UTD 1
   int threads = 1;                            // intra-op threads for libtorch
   bool cuda = false;                          // use CUDA when the linked libtorch has it
 

@@ -62,7 +62,7 @@ const KeyValues kDroqDefaults = {
     {"droq.target_entropy_per_action", "-0.5"},
     {"droq.tau", "0.005"},
     {"droq.threads", "1"},
-    {"droq.updates_per_step", "1"},
+    {"droq.updates_per_step", "0.1"},
     {"droq.warmup_steps", "5000"},
     {"droq.weight_decay", "0"},
 };

@@ -121,10 +121,12 @@ TEST(LeaseFleet, SchedulerKilledWhileAJobRunsLosesNothingAndGrantsNothingTwice) 
   ChildProcess sched = spawn_scheduler(db, logs + "sched1.log", "8");
   ChildProcess learner = spawn_learner(dir + "/ckpt", logs + "learner.log");
   ChildProcess actor = spawn({"actor", "--scheduler", "--actor-id", "a1"}, false, logs + "actor.log");
-  // A budget that the learner cannot spend before the scheduler is back (700-800 env steps/s with one
-  // actor here, up to twice that on a faster machine; the outage is 10 s). A job that finishes while
-  // the scheduler is down loses its result message: its lease then expires and the job is granted
-  // again and succeeds at once from its final checkpoint (nothing lost, but a second lease).
+  // A budget that the learner cannot spend before the scheduler is back, and can within the 120 s
+  // wait below. The ratio is held (default 0.1 updates per env step), so env steps come at ten times
+  // the small learner's update rate (190-1000 updates/s here) or at the actor's 700-800 steps/s,
+  // whichever is less; the outage is 10 s. A job that finishes while the scheduler is down loses its
+  // result message: its lease then expires and the job is granted again and succeeds at once from
+  // its final checkpoint (nothing lost, but a second lease).
   ASSERT_EQ(submit({"--steps", "30000"}), 0);
   const std::string job = "q000001-0";
 
