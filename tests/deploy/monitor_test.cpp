@@ -24,6 +24,9 @@ TEST(MonitorModel, AggregatesJobsActorsAndNodesAndForgetsTheSilent) {
   l.env_steps = 1234;
   l.updates_per_s = 25;
   l.policy_lag = 1.5f;
+  l.updates_per_insert = 0.098f;
+  l.target_updates_per_insert = 0.1f;
+  l.held = true;
   m.on(l, t0);
   for (int i = 0; i < 3; ++i) {
     ActorTelemetry a;
@@ -31,6 +34,7 @@ TEST(MonitorModel, AggregatesJobsActorsAndNodesAndForgetsTheSilent) {
     a.job_id = i < 2 ? "q1-0" : "q1-1";
     a.host = i == 0 ? "node-a" : "node-b";
     a.steps_per_s = 100.0f * static_cast<float>(i + 1);
+    a.credit_wait_fraction = i == 0 ? 0.5f : 0.25f;
     m.on(a, t0);
   }
   EpisodeStats e;
@@ -44,7 +48,8 @@ TEST(MonitorModel, AggregatesJobsActorsAndNodesAndForgetsTheSilent) {
 
   const std::string j = m.json(t0 + 1);
   EXPECT_NE(j.find("\"job_id\":\"q1-0\""), std::string::npos) << j;
-  EXPECT_NE(j.find("\"actors\":2,\"steps_per_s\":300.0"), std::string::npos) << j;  // actors 0 and 1
+  EXPECT_NE(j.find("\"actors\":2,\"steps_per_s\":300.0,\"actors_held\":0.375"), std::string::npos)
+      << j;  // actors 0 and 1: held half and a quarter of the time
   EXPECT_NE(j.find("\"eval_f1\":[0.75]"), std::string::npos) << j;
   EXPECT_NE(j.find("{\"host\":\"node-b\",\"actors\":2,\"steps_per_s\":500.0}"), std::string::npos) << j;
   EXPECT_NE(j.find("\"scheduler\":null"), std::string::npos) << j;
@@ -53,6 +58,8 @@ TEST(MonitorModel, AggregatesJobsActorsAndNodesAndForgetsTheSilent) {
   const std::string screen = m.render(v, t0 + 1);
   EXPECT_NE(screen.find("q1-0"), std::string::npos) << screen;
   EXPECT_NE(screen.find("training"), std::string::npos) << screen;
+  EXPECT_NE(screen.find("0.10/0.10"), std::string::npos) << "achieved/target ratio: " << screen;
+  EXPECT_NE(screen.find(" 38%"), std::string::npos) << "the job's actors held: " << screen;
   v.focus = "q1-1";
   const std::string focused = m.render(v, t0 + 1);
   EXPECT_EQ(focused.find("q1-0 "), std::string::npos) << focused;

@@ -325,6 +325,7 @@ TEST(SchedulerDaemon, ActorsMoveFromASaturatedJobToOneThatNeedsData) {
         c.held = true;
         c.learner_idle = idle;
         c.updates_per_insert = 1;
+        c.achieved_updates_per_insert = 0.97f;
         c.actors = static_cast<uint32_t>(per_job[job]);
         c.unix_s = unix_now();
         (void)pub->write(c);
@@ -345,6 +346,9 @@ TEST(SchedulerDaemon, ActorsMoveFromASaturatedJobToOneThatNeedsData) {
   auto again = moved->acquire(timeout);
   ASSERT_TRUE(again);
   EXPECT_EQ(again->job_id, hungry);
+  const std::string status = run({"status", "--json"}).out;
+  EXPECT_NE(status.find("\"updates_per_env_step\":0.9700,\"target_updates_per_env_step\":1.0000"), std::string::npos)
+      << "status shows a running job's ratio from its learner's credit: " << status;
   // 1 + 2 now: the count rule would even out 2 + 1 only towards a job that is not saturated.
   EXPECT_FALSE(wait_until(
       [&] {
