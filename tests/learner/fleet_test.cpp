@@ -221,7 +221,8 @@ TEST(Fleet, KilledLearnerResumesFromItsLastCheckpointAndActorsContinue) {
 TEST(Fleet, ForeignStaleAndBadTransitionsAreDroppedAndCountedNeverTrainedOn) {
   const std::string job = job_name(), out = temp_dir("ckpt");
   Watch watch(job);
-  ChildProcess learner = spawn_learner(job, out, {"--max-policy-lag", "1"});
+  // Ratio 1: the 100 transitions after the warm-up are 100 updates, 10 weight versions.
+  ChildProcess learner = spawn_learner(job, out, {"--max-policy-lag", "1", "--set", "droq.updates_per_step=1"});
   auto pub = watch.bus().publisher<TransitionBatch>(topics::kTransitions);
   ASSERT_TRUE(pub.ok());
   ASSERT_TRUE(pub->wait_for_readers(1, 60s));
