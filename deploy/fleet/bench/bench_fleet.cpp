@@ -202,9 +202,10 @@ int bench_fleet_main(int argc, char** argv) {
                 actor_rate);
     std::printf("single env (1 core):%8.1f  -> per actor / single: %.3f\n", baseline, per_actor / baseline);
     std::printf("learner:            %8.2f updates/s, idle %.1f%% (target <= 5%%)\n", upd_rate, 100 * idle);
-    std::printf("ratio:              %8.4f updates per env step, configured %.4f (%s): achieved/configured %.3f "
-                "(target 0.9-1.1)\n",
-                achieved, target, held_mode ? "held" : "unthrottled", target > 0 ? achieved / target : 0.0);
+    std::printf(
+        "ratio:              %8.4f updates per env step, configured %.4f (%s): achieved/configured %.3f "
+        "(target 0.9-1.1)\n",
+        achieved, target, held_mode ? "held" : "unthrottled", target > 0 ? achieved / target : 0.0);
     std::printf("actors held back:   %8.1f%% of their time (waiting for the learner's credit)\n", 100 * held);
     std::printf("actors' inference:  %8.4f ms per step (target <= 0.2)\n", inference);
     std::printf("policy lag:         %8.2f versions; dropped %llu\n", lag, static_cast<unsigned long long>(dropped));
