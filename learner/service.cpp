@@ -65,6 +65,7 @@ class LearnerService {
   Invalid refusal(const Transition& t) const;
   // The training loop.
   bool stop_requested() const { return shutdown_.requested() || (o_.stop && o_.stop()); }
+  bool held() const { return service_.collection == Collection::kHeld; }
   bool done(uint64_t env_steps);
   void train_step();
   void tick(uint64_t env_steps);
@@ -369,7 +370,6 @@ void LearnerService::train_step() {
   }
   replay_->sample(needs_.batch_size, rng_, batch_);
   window_.add(algorithm_->update(batch_));
-  publish_credit(Clock::now(), false);
   if (++since_publish_ >= static_cast<uint64_t>(o_.publish_every_updates)) {
     publish_weights();
     since_publish_ = 0;
@@ -417,7 +417,7 @@ void LearnerService::publish_telemetry(uint64_t env_steps, Clock::time_point now
   t.unix_s = unix_now();
   t.updates_per_insert = static_cast<float>(achieved_ratio());
   t.target_updates_per_insert = static_cast<float>(needs_.updates_per_step);
-  t.held = service_.collection == Collection::kHeld;
+  t.held = held();
   (void)telemetry_pub_.write(t);
   report_progress(env_steps);
   blocked0_ = blocked;
@@ -449,8 +449,9 @@ void LearnerService::publish_weights() {
   if (!st.ok()) log_line(LogLevel::kWarn, who_, "weights not published: " + st.message());
 }
 
-// The insert side of the ratio: the limit follows the updates; sent when it moved by a quarter of
-// the slack or 100 ms passed (so an actor waiting for it never waits on a lost sample for long).
+// The insert side of the ratio, from tick() after every update or wait: the limit follows the
+// updates; sent when it moved by a quarter of the slack or 100 ms passed (so an actor waiting for it never waits on a
+// lost sample for long).
 void LearnerService::publish_credit(Clock::time_point now, bool force) {
   const int64_t limit = limiter_->insert_limit();
   if (!force && limit - credit_limit_sent_ < std::max<int64_t>(1, limiter_->insert_slack() / 4) &&
@@ -466,7 +467,7 @@ void LearnerService::publish_credit(Clock::time_point now, bool force) {
   c.achieved_updates_per_insert = static_cast<float>(achieved_ratio());
   c.learner_idle = recent_idle_;
   c.actors = active_actors(now);
-  c.held = service_.collection == Collection::kHeld;
+  c.held = held();
   c.unix_s = unix_now();
   if (const Status st = credit_pub_.write(c); !st.ok())
     drop_log_.log(LogLevel::kWarn, who_, "insert credit not published: " + st.message());

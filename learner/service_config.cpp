@@ -33,6 +33,10 @@ Result<ServiceConfig> ServiceConfig::from_key_values(const std::map<std::string,
 
 std::map<std::string, std::string> ServiceConfig::to_key_values() const { return table().to_key_values(*this); }
 
-const char* collection_name(Collection c) { return c == Collection::kHeld ? "held" : "unthrottled"; }
+const char* collection_name(Collection c) {
+  for (const auto& [name, value] : collection_names())
+    if (value == c) return name.c_str();
+  return "unknown";
+}
 
 }  // namespace pianola::learner

@@ -14,6 +14,7 @@
 
 #include "common/checkpoint/archive.h"
 #include "learner/droq.h"
+#include "tests/learner/random_batch.h"
 
 namespace pianola::learner {
 namespace {
@@ -176,17 +177,7 @@ DroqConfig small_config() {
 
 Batch random_batch(int size, int obs_dim, int act_dim, float not_done, uint64_t seed) {
   std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  Batch b;
-  b.size = size;
-  b.obs_dim = obs_dim;
-  b.act_dim = act_dim;
-  for (int i = 0; i < size * obs_dim; ++i) b.obs.push_back(u(rng));
-  for (int i = 0; i < size * obs_dim; ++i) b.next_obs.push_back(u(rng));
-  for (int i = 0; i < size * act_dim; ++i) b.action.push_back(u(rng));
-  for (int i = 0; i < size; ++i) b.reward.push_back(u(rng));
-  b.not_done.assign(static_cast<size_t>(size), not_done);
-  return b;
+  return testing::random_batch(size, obs_dim, act_dim, rng, [not_done](int) { return not_done; });
 }
 
 const Tensor& find_tensor(const Archive& a, const std::string& name) {

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "common/checkpoint/archive.h"
+#include "tests/learner/random_batch.h"
 
 namespace pianola::learner {
 namespace {
@@ -19,19 +20,9 @@ DroqConfig tiny_config() {
   return c;
 }
 
-// Seeded random batches of a given shape (goal-like 0/1 half and continuous half of obs).
+// Seeded random batches of a given shape; every 7th row is terminal.
 Batch random_batch(int size, int obs_dim, int act_dim, std::mt19937_64& rng) {
-  std::uniform_real_distribution<float> u(-1.f, 1.f);
-  Batch b;
-  b.size = size;
-  b.obs_dim = obs_dim;
-  b.act_dim = act_dim;
-  for (int i = 0; i < size * obs_dim; ++i) b.obs.push_back(u(rng));
-  for (int i = 0; i < size * obs_dim; ++i) b.next_obs.push_back(u(rng));
-  for (int i = 0; i < size * act_dim; ++i) b.action.push_back(u(rng));
-  for (int i = 0; i < size; ++i) b.reward.push_back(u(rng));
-  for (int i = 0; i < size; ++i) b.not_done.push_back(i % 7 == 0 ? 0.f : 1.f);
-  return b;
+  return testing::random_batch(size, obs_dim, act_dim, rng, [](int i) { return i % 7 == 0 ? 0.f : 1.f; });
 }
 
 std::vector<Batch> random_batches(int n, const DroqConfig& c, int obs_dim, int act_dim, uint64_t seed) {

@@ -207,23 +207,26 @@ TEST(SchedulerDaemon, SubmissionsSurviveKillMinus9AndLeasesAreGrantedOverDds) {
 // The lease protocol with the workers' own client (scheduler::LeaseClient), no MuJoCo: actors are
 // spread over the running jobs, follow them when one ends, and a cancelled job's learner is told
 // to stop by a revocation.
+// A lease client of `role` for specialist jobs, named `id` plus this test's pid, asking every 0.3 s.
+std::unique_ptr<scheduler::LeaseClient> lease_client(Bus& bus, const std::string& id, WorkerRole role) {
+  scheduler::LeaseClientOptions o;
+  o.worker_id = id + "-" + std::to_string(getpid());
+  o.role = role;
+  o.kinds = {JobKind::kSpecialist};
+  o.host = "test";
+  o.request_every_s = 0.3;
+  auto c = scheduler::LeaseClient::create(bus, o);
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return std::move(c).value();
+}
+
 TEST(SchedulerDaemon, ActorsAreSpreadOverRunningJobsAndMovedWhenOneEndsAndCancelRevokes) {
   const std::string dir = temp_dir(), db = dir + "/db";
   ChildProcess sched = spawn({"scheduler", "--db", db, "--lease", "6", "--expire-every", "0.2"}, false);
   ASSERT_EQ(run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--steps", "1000"}).code, 0);
   auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test-workers");
   ASSERT_NE(bus, nullptr);
-  auto client = [&](const std::string& id, WorkerRole role) {
-    scheduler::LeaseClientOptions o;
-    o.worker_id = id + "-" + std::to_string(getpid());
-    o.role = role;
-    o.kinds = {JobKind::kSpecialist};
-    o.host = "test";
-    o.request_every_s = 0.3;
-    auto c = scheduler::LeaseClient::create(*bus, o);
-    EXPECT_TRUE(c.ok()) << c.status().message();
-    return std::move(c).value();
-  };
+  auto client = [&](const std::string& id, WorkerRole role) { return lease_client(*bus, id, role); };
   auto timeout = [start = std::chrono::steady_clock::now()] { return std::chrono::steady_clock::now() - start > 30s; };
   auto l1 = client("learner-1", WorkerRole::kLearner);
   auto l2 = client("learner-2", WorkerRole::kLearner);
@@ -281,17 +284,7 @@ TEST(SchedulerDaemon, ActorsMoveFromASaturatedJobToOneThatNeedsData) {
   ASSERT_EQ(run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--steps", "1000"}).code, 0);
   auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test-credit");
   ASSERT_NE(bus, nullptr);
-  auto client = [&](const std::string& id, WorkerRole role) {
-    scheduler::LeaseClientOptions o;
-    o.worker_id = id + "-" + std::to_string(getpid());
-    o.role = role;
-    o.kinds = {JobKind::kSpecialist};
-    o.host = "test";
-    o.request_every_s = 0.3;
-    auto c = scheduler::LeaseClient::create(*bus, o);
-    EXPECT_TRUE(c.ok()) << c.status().message();
-    return std::move(c).value();
-  };
+  auto client = [&](const std::string& id, WorkerRole role) { return lease_client(*bus, id, role); };
   auto timeout = [start = std::chrono::steady_clock::now()] { return std::chrono::steady_clock::now() - start > 60s; };
   auto l1 = client("learner-1", WorkerRole::kLearner);
   auto l2 = client("learner-2", WorkerRole::kLearner);
