@@ -27,6 +27,9 @@ inline constexpr int kMaxActionDim = 128;
 // and the most a reader accepts.
 inline constexpr int kDefaultTransitionBatch = 32;
 inline constexpr int kMaxTransitionBatch = 64;
+// Steps per LabelledSteps chunk (a collector sends 32 by default) and the most a reader accepts.
+inline constexpr int kDefaultLabelledChunk = 32;
+inline constexpr int kMaxLabelledChunk = 64;
 
 enum class EpisodeMode : uint32_t { kExplore = 0, kEval = 1 };
 enum class JobKind : uint32_t { kSpecialist = 0, kDagger = 1, kEval = 2 };
@@ -150,6 +153,31 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(uint64_t, insert_limit) F(uint64_t, updates) F(float, updates_per_insert) F(float, achieved_updates_per_insert) \
       F(float, learner_idle) F(uint32_t, actors) F(bool, held) F(double, unix_s)
 
+#define PIANOLA_FIELDS_LabelledSteps(F)                                                                     \
+  F(std::string, job_id)                                                                                    \
+  F(std::string, collector_id)                                                                              \
+  F(std::string, trajectory_id)                                                                             \
+  F(uint64_t, seed)                                                                                         \
+  F(uint32_t, round)                                                                                        \
+  F(bool, expert_acted)                                                                                     \
+  F(uint64_t, policy_version)                                                                               \
+  F(uint32_t, clip_index)                                                                                   \
+  F(uint32_t, first_step)                                                                                   \
+  F(uint32_t, num_steps)                                                                                    \
+  F(std::vector<float>, states)                                                                             \
+  F(std::vector<float>, expert_actions)                                                                     \
+  F(std::vector<float>, actions)                                                                            \
+  F(std::vector<float>, rewards)                                                                            \
+  F(std::vector<float>, step_f1)                                                                            \
+  F(bool, resent)                                                                                           \
+  F(bool, last)                                                                                             \
+  F(bool, terminal) F(uint32_t, total_steps) F(double, episode_return) F(float, f1) F(float, expert_f1)          \
+      F(std::string, expert_job) F(uint64_t, expert_version) F(std::string, expert_sha256)
+#define PIANOLA_FIELDS_DatasetAck(F) \
+  F(std::string, job_id)             \
+  F(std::string, recorder_id)        \
+  F(std::vector<std::string>, trajectory_ids) F(uint64_t, trajectories) F(uint64_t, steps) F(double, unix_s)
+
 // Every struct of the schema, in dependency order. M(Type) is expanded once per type.
 #define PIANOLA_MESSAGE_TYPES(M)                                                                                   \
   M(Note)                                                                                                          \
@@ -159,7 +187,7 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   M(Transition) M(TransitionBatch) M(RewardTerms) M(EpisodeStats) M(Tensor) M(PolicyWeights) M(CheckpointManifest) \
       M(CheckpointChunk) M(LeaseRequest) M(LeaseGrant) M(JobSpec) M(LeaseProgress) M(Heartbeat) M(LeaseRevocation) \
           M(JobResult) M(QueueSubmission) M(SongRejection) M(SubmissionReply) M(ControlRequest) M(ControlReply)    \
-              M(LearnerTelemetry) M(JobFailure) M(SchedulerTelemetry) M(ActorTelemetry) M(InsertCredit)
+              M(LearnerTelemetry) M(JobFailure) M(SchedulerTelemetry) M(ActorTelemetry) M(InsertCredit) M(LabelledSteps) M(DatasetAck)
 
 #define PIANOLA_DECLARE_FIELD(type, name) type name{};
 #define PIANOLA_DECLARE_STRUCT(T)                                                        \

@@ -41,6 +41,10 @@ constexpr std::array kTopics = {
               "scheduler -> monitor: jobs by state, fleet size, grants, recent failures"},
     TopicSpec{topics::kCredit, TypeId::kInsertCredit, P::kWeights,
               "learner -> actors, scheduler: transitions the job accepts now (the insert side of the ratio)"},
+    TopicSpec{topics::kLabelledSteps, TypeId::kLabelledSteps, P::kTransitions,
+              "collector -> student learner, recorder: DAgger steps relabelled with the expert's action"},
+    TopicSpec{topics::kDatasetAcks, TypeId::kDatasetAck, P::kControl,
+              "recorder -> collectors, student learner: trajectories safely in a dataset shard"},
 };
 }  // namespace
 

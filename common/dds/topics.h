@@ -40,6 +40,8 @@ inline constexpr std::string_view kLearnerTelemetry = "pianola/telemetry/learner
 inline constexpr std::string_view kActorTelemetry = "pianola/telemetry/actor";
 inline constexpr std::string_view kSchedulerTelemetry = "pianola/telemetry/scheduler";
 inline constexpr std::string_view kCredit = "pianola/credit";
+inline constexpr std::string_view kLabelledSteps = "pianola/dagger/steps";
+inline constexpr std::string_view kDatasetAcks = "pianola/dataset/acks";
 }  // namespace topics
 
 // All topics, in a stable order.

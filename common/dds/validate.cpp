@@ -156,4 +156,62 @@ Invalid validate(const QueueSubmission& q) {
   return std::nullopt;
 }
 
+namespace {
+
+// Every value in [lo, hi] (NaN fails).
+Invalid check_range(const char* field, std::span<const float> v, float lo, float hi) {
+  for (size_t i = 0; i < v.size(); ++i)
+    if (!(v[i] >= lo && v[i] <= hi))
+      return std::string(field) + "[" + std::to_string(i) + "] = " + std::to_string(v[i]) + " is outside [" +
+             std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  return std::nullopt;
+}
+
+// The per-step columns of a chunk of n steps: sizes that divide into whole rows within the bounds.
+Invalid check_labelled_columns(const LabelledSteps& s) {
+  const size_t n = s.num_steps;
+  if (s.states.size() % (n + 1) != 0)
+    return "states has " + std::to_string(s.states.size()) + " values, not a multiple of num_steps + 1 = " +
+           std::to_string(n + 1);
+  if (auto e = check_dim("state", s.states.size() / (n + 1), kMaxStateDim)) return e;
+  if (s.expert_actions.size() % n != 0)
+    return "expert_actions has " + std::to_string(s.expert_actions.size()) + " values, not a multiple of num_steps";
+  if (auto e = check_dim("action", s.expert_actions.size() / n, kMaxActionDim)) return e;
+  if (s.actions.size() != s.expert_actions.size())
+    return count_msg("actions", s.actions.size(), s.expert_actions.size());
+  if (s.rewards.size() != n) return count_msg("rewards", s.rewards.size(), n);
+  if (s.step_f1.size() != n) return count_msg("step_f1", s.step_f1.size(), n);
+  if (auto e = check_finite("states", s.states)) return e;
+  if (auto e = check_finite("rewards", s.rewards)) return e;
+  if (auto e = check_range("expert_actions", s.expert_actions, -1.0f, 1.0f)) return e;
+  if (auto e = check_range("actions", s.actions, -1.0f, 1.0f)) return e;
+  return check_range("step_f1", s.step_f1, 0.0f, 1.0f);
+}
+
+}  // namespace
+
+Invalid validate(const LabelledSteps& s) {
+  if (auto e = require_id("job_id", s.job_id)) return e;
+  if (auto e = require_id("trajectory_id", s.trajectory_id)) return e;
+  if (s.num_steps == 0 || s.num_steps > static_cast<uint32_t>(kMaxLabelledChunk))
+    return "chunk has " + std::to_string(s.num_steps) + " steps, expected 1.." + std::to_string(kMaxLabelledChunk);
+  if (s.first_step > (1u << 21)) return "first_step " + std::to_string(s.first_step) + " is past any song";
+  if (auto e = check_labelled_columns(s)) return e;
+  if (!s.last) return std::nullopt;
+  if (s.total_steps != s.first_step + s.num_steps)
+    return "the last chunk ends at step " + std::to_string(s.first_step + s.num_steps) + " but total_steps is " +
+           std::to_string(s.total_steps);
+  if (!std::isfinite(s.episode_return)) return std::string("episode_return is not finite");
+  if (!(s.f1 >= 0.0f && s.f1 <= 1.0f)) return std::string("f1 is outside [0, 1]");
+  if (!(s.expert_f1 >= 0.0f && s.expert_f1 <= 1.0f)) return std::string("expert_f1 is outside [0, 1]");
+  return std::nullopt;
+}
+
+Invalid validate(const DatasetAck& a) {
+  if (auto e = require_id("job_id", a.job_id)) return e;
+  for (size_t i = 0; i < a.trajectory_ids.size(); ++i)
+    if (a.trajectory_ids[i].empty()) return "trajectory_ids[" + std::to_string(i) + "] is empty";
+  return std::nullopt;
+}
+
 }  // namespace pianola

@@ -39,6 +39,8 @@ Invalid validate(const CheckpointManifest& m);
 Invalid validate(const CheckpointChunk& c);
 Invalid validate(const LeaseGrant& g);
 Invalid validate(const JobSpec& j);
+Invalid validate(const LabelledSteps& s);
+Invalid validate(const DatasetAck& a);
 Invalid validate(const QueueSubmission& q);
 
 }  // namespace pianola
