@@ -1,7 +1,7 @@
 # common/: floor 0. Nothing here links MuJoCo, libtorch or SQLite (tests/layout checks it), so every
 # room above can use any of it. pianola_common itself is the core every library links: the plain
 # message types, Status, typed config fields, logging, JSON, processes, signals, hashes.
-add_library(pianola_common STATIC config.cpp json.cpp log.cpp process.cpp sha256.cpp shutdown.cpp text.cpp)
+add_library(pianola_common STATIC config.cpp dagger_config.cpp json.cpp log.cpp process.cpp sha256.cpp shutdown.cpp text.cpp)
 target_include_directories(pianola_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(pianola_common PUBLIC Threads::Threads PRIVATE pianola_warnings)
 # SHA-256 (common/sha256.h) comes from OpenSSL's libcrypto.

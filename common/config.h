@@ -61,11 +61,12 @@ struct ConfigPrefix {
 
 // Every prefix in use, one line each ("<prefix> keys belong to <owner>"). A new component's config
 // adds its prefix here.
-inline constexpr std::array<ConfigPrefix, 5> kConfigPrefixes = {{
+inline constexpr std::array<ConfigPrefix, 6> kConfigPrefixes = {{
     {"scene.", "the env's scene (actors/env/config.h)", true},
     {"task.", "the env's task (actors/env/config.h)", true},
     {"learner.", "the learner service: learner.algorithm (learner/registry.h)", true},
     {"droq.", "the DroQ learner (learner/droq_config.h)", true},
+    {"dagger.", "DAgger collection: the expert, its floor, the target (common/dagger_config.h)", true},
     {"job.", "the scheduler, which sends them with each lease (give --steps or --target-f1 instead)", false},
 }};
 

@@ -47,17 +47,8 @@ int run(int argc, char** argv) {
   if (!bytes.ok()) return fail(bytes.status());
   auto archive = decode_archive(*bytes, path);
   if (!archive.ok()) return fail(archive.status());
-  std::vector<Tensor> tensors;
-  for (const auto& t : archive->tensors) {
-    if (t.name.rfind("policy/", 0) != 0) continue;
-    Tensor c = t;
-    c.name = t.name.substr(7);
-    tensors.push_back(std::move(c));
-  }
-  auto arch = archive->get("policy.architecture", path);
-  if (!arch.ok()) return fail(arch.status().with_context("not a pianola specialist checkpoint"));
-  auto loaded = policy::load_policy(*arch, tensors);
-  if (!loaded.ok()) return fail(loaded.status().with_context(path));
+  auto loaded = policy::load_checkpoint_policy(*archive, path);
+  if (!loaded.ok()) return fail(loaded.status());
   policy::Policy& pol = **loaded;
   auto settings = env::EnvSettings::from_key_values(archive->metadata);
   if (!settings.ok()) return fail(settings.status().with_context(path));

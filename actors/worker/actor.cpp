@@ -35,6 +35,7 @@ struct PolicySlot {
   std::shared_ptr<policy::Policy> policy;
   uint64_t version = 0;
   uint64_t env_steps = 0;
+  uint64_t learner_steps = 0;
   bool fresh = false;
 };
 
@@ -111,7 +112,8 @@ class Actor {
   std::atomic<uint64_t> sent_{0};  // transitions published (read by the credit callback)
   LogRateLimiter bad_weights_log_, held_log_;
   std::shared_ptr<policy::Policy> current_;
-  uint64_t version_ = 0, policy_env_steps_ = 0;
+  uint64_t version_ = 0, policy_env_steps_ = 0, policy_learner_steps_ = 0;
+  bool warmup_episode_ = false;  // with a sink: its warm-up policy acts this episode
 
   // What the actor publishes.
   Publisher<TransitionBatch> tr_pub_;
@@ -232,6 +234,7 @@ void Actor::on_weights(const PolicyWeights& w) {
   slot_.policy = std::move(p).value();
   slot_.version = w.version;
   slot_.env_steps = w.env_steps;
+  slot_.learner_steps = w.learner_steps;
   slot_.fresh = true;
   slot_.cv.notify_all();
 }
@@ -263,7 +266,8 @@ bool Actor::credit_allows_locked() const {
   if (!credit_.have || !c.held) return true;
   if (c.insert_limit <= c.inserts) return false;
   const uint64_t share = std::max<uint64_t>(1, (c.insert_limit - c.inserts) / std::max<uint32_t>(1, c.actors));
-  return sent_.load() + pending_ - credit_.sent_at < share;
+  const size_t pending = o_.sink ? o_.sink->pending() : pending_;
+  return sent_.load() + pending - credit_.sent_at < share;
 }
 
 // Holds the stepping thread while the learner's credit is used up (exploration steps only). The
@@ -290,12 +294,16 @@ void Actor::hold_for_credit() {
 }
 
 Status Actor::open_publishers() {
+  if (o_.sink) {
+    PIANOLA_RETURN_IF_ERROR(o_.sink->open(bus_, spec_, *env_, trajectory_));
+  } else {
+    auto tr = bus_.publisher<TransitionBatch>(topics::kTransitions);
+    if (!tr.ok()) return tr.status();
+    tr_pub_ = std::move(tr).value();
+  }
   if (o_.batch_steps < 1 || o_.batch_steps > kMaxTransitionBatch)
     return invalid_argument("batch_steps must be 1.." + std::to_string(kMaxTransitionBatch) + ", got " +
                             std::to_string(o_.batch_steps));
-  auto tr = bus_.publisher<TransitionBatch>(topics::kTransitions);
-  if (!tr.ok()) return tr.status();
-  tr_pub_ = std::move(tr).value();
   auto ep = bus_.publisher<EpisodeStats>(topics::kEpisodes);
   if (!ep.ok()) return ep.status();
   ep_pub_ = std::move(ep).value();
@@ -315,6 +323,7 @@ void Actor::take_fresh() {
   current_ = slot_.policy;
   version_ = slot_.version;
   policy_env_steps_ = slot_.env_steps;
+  policy_learner_steps_ = slot_.learner_steps;
   slot_.fresh = false;
 }
 
@@ -323,7 +332,8 @@ bool Actor::wait_for_learner() {
   bool waiting_logged = false;
   while (!stopping()) {
     take_fresh();
-    if (current_ && tr_pub_.matched_readers() > 0) break;
+    if (current_ && (o_.sink ? o_.sink->matched_readers() : tr_pub_.matched_readers()) > 0) break;
+    if (o_.sink) o_.sink->poll();
     if (!waiting_logged) {
       log_line(LogLevel::kInfo, who_, "waiting for the learner of job " + spec_.job_id);
       waiting_logged = true;
@@ -345,6 +355,11 @@ bool Actor::play_episode() {
   eo.seed = episode_seed(spec_.seed, spec_.job_id, o_.actor_id, episode);
   eo.stop = [this] { return stopping(); };
   eo.on_step = [&](const rollout::StepView& step) { on_step(step, episode, eval); };
+  if (o_.sink && !eval) {
+    take_fresh();
+    warmup_episode_ = o_.sink->warming_up(policy_learner_steps_);
+    o_.sink->begin_episode(EpisodeStart{episode, eo.seed, version_, warmup_episode_});
+  }
   const rollout::EpisodeResult r = rollout::run_episode(
       *env_, trajectory_,
       [&](std::span<const float> obs, std::mt19937_64& rng, std::span<float> action) {
@@ -353,6 +368,10 @@ bool Actor::play_episode() {
       eo);
   send_batch();  // what a shutdown mid-episode left
   if (!r.complete) return false;
+  if (o_.sink && !eval) {
+    o_.sink->end_episode(r);
+    o_.sink->poll();
+  }
   publish_episode(r, episode, eval, start_version, t0);
   return true;
 }
@@ -361,8 +380,12 @@ bool Actor::play_episode() {
 // evaluation episodes, a policy sample otherwise.
 void Actor::choose_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action, bool eval) {
   if (!eval) hold_for_credit();
-  take_fresh();
-  if (!eval && static_cast<int64_t>(policy_env_steps_) < warmup_) {
+  if (o_.sink && !eval) {  // a sink's episode keeps its policy: warm-up or the student it began with
+    if (warmup_episode_) return o_.sink->warmup_action(obs, rng, action);
+  } else {
+    take_fresh();
+  }
+  if (!o_.sink && !eval && static_cast<int64_t>(policy_env_steps_) < warmup_) {
     rollout::uniform_action(rng, action);
     return;
   }
@@ -378,7 +401,12 @@ void Actor::choose_action(std::span<const float> obs, std::mt19937_64& rng, std:
 void Actor::on_step(const rollout::StepView& step, uint64_t episode, bool eval) {
   ++env_steps_;
   ++tel_steps_;
-  if (!eval) add_transition(step, episode);
+  if (!eval && o_.sink) {
+    o_.sink->add(step);
+    if (step.done) send_batch();
+  } else if (!eval) {
+    add_transition(step, episode);
+  }
   publish_telemetry_if_due();
 }
 
@@ -405,6 +433,10 @@ void Actor::add_transition(const rollout::StepView& step, uint64_t episode) {
 }
 
 void Actor::send_batch() {
+  if (o_.sink) {
+    sent_ += o_.sink->flush();
+    return;
+  }
   if (pending_ == 0) return;
   batch_.transitions.resize(pending_);
   sent_ += pending_;  // before the write: a credit that counts these must not find them unsent

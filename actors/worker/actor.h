@@ -20,8 +20,10 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 
+#include "actors/worker/sink.h"
 #include "common/dds/bus.h"
 #include "common/shutdown.h"
 #include "common/status.h"
@@ -37,6 +39,9 @@ struct ActorOptions {
   double job_wait_s = 60;                     // give up if the job's JobSpec does not appear within this time
   int batch_steps = kDefaultTransitionBatch;  // transitions per TransitionBatch, 1..kMaxTransitionBatch
   std::function<bool()> stop;                 // optional: true ends the run at the next step, as shutdown does
+  // Optional: where exploration steps go and who acts in the warm-up (actors/worker/sink.h; a
+  // DAgger collector's). Absent: Transitions on pianola/transitions, uniform warm-up actions.
+  std::shared_ptr<EpisodeSink> sink;
 };
 
 // Runs until shutdown, max_episodes, or an error (unknown job after job_wait_s, a job whose song or

@@ -64,4 +64,19 @@ Result<std::unique_ptr<Policy>> load_policy(const std::string& architecture, con
   return a->load(tensors);
 }
 
+Result<std::unique_ptr<Policy>> load_checkpoint_policy(const Archive& archive, const std::string& what) {
+  auto arch = archive.get("policy.architecture", what);
+  if (!arch.ok()) return arch.status().with_context("not a pianola learner checkpoint");
+  std::vector<Tensor> tensors;
+  for (const auto& t : archive.tensors) {
+    if (t.name.rfind("policy/", 0) != 0) continue;
+    Tensor c = t;
+    c.name = t.name.substr(7);
+    tensors.push_back(std::move(c));
+  }
+  auto loaded = load_policy(*arch, tensors);
+  if (!loaded.ok()) return loaded.status().with_context(what);
+  return loaded;
+}
+
 }  // namespace pianola::policy

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "common/checkpoint/archive.h"
 #include "common/messages.h"
 #include "common/policy/interface.h"
 #include "common/status.h"
@@ -49,5 +50,10 @@ std::string known_architectures();
 // Loads a policy of architecture `architecture` from `tensors`. An unknown name is an
 // invalid_argument that names it and the known ones; the loader's errors name the tensor.
 Result<std::unique_ptr<Policy>> load_policy(const std::string& architecture, const std::vector<Tensor>& tensors);
+
+// The policy a learner's checkpoint carries: its "policy.architecture" metadata and "policy/"
+// tensors (prefix removed). Errors name `what` (e.g. the file): an archive without a policy ("not
+// a pianola learner checkpoint") or the loader's error.
+Result<std::unique_ptr<Policy>> load_checkpoint_policy(const Archive& archive, const std::string& what);
 
 }  // namespace pianola::policy
