@@ -25,6 +25,7 @@
 #include "learner/algorithm.h"
 #include "learner/blas_info.h"
 #include "learner/checkpoints.h"
+#include "learner/dagger_tracker.h"
 #include "learner/rate_limiter.h"
 #include "learner/registry.h"
 #include "learner/replay.h"
@@ -63,9 +64,13 @@ class LearnerService {
   // DDS callbacks.
   void on_transitions(const TransitionBatch& batch);
   Invalid refusal(const Transition& t) const;
+  void on_labelled(const LabelledSteps& chunk);
+  void insert(const Transition& t, const std::string& sender);
+  Status subscribe_dagger();
   // The training loop.
   bool stop_requested() const { return shutdown_.requested() || (o_.stop && o_.stop()); }
   bool held() const { return service_.collection == Collection::kHeld; }
+  bool dagger() const { return o_.kind == JobKind::kDagger; }
   bool done(uint64_t env_steps);
   void train_step();
   void tick(uint64_t env_steps);
@@ -79,6 +84,9 @@ class LearnerService {
   void write_replay();
   Archive checkpoint_archive(uint64_t env_steps) const;
   Result<LearnerReport> finish();
+  void wait_for_recorder();
+  void fill_dagger_report();
+  std::string dagger_progress() const;
   // Counters.
   uint64_t env_steps() const { return env_steps_base_ + static_cast<uint64_t>(replay_->total_added()); }
   uint64_t dropped() const { return dropped_.load() + transitions_sub_.dropped(); }
@@ -105,6 +113,8 @@ class LearnerService {
   std::atomic<uint64_t> dropped_{0};          // refused here (the subscription counts its own)
   LagMeter lag_;
   EvalTracker eval_;
+  std::unique_ptr<DaggerTracker> dagger_;  // dagger jobs only
+  bool waiting_for_recorder_logged_ = false;
   LogRateLimiter drop_log_;
   std::mutex actors_mu_;
   std::map<std::string, Clock::time_point> actor_seen_;  // actors by their latest batch
@@ -129,7 +139,7 @@ class LearnerService {
   bool training_started_ = false;
 
   // Last, so destroyed first: their callbacks use everything above.
-  Subscription transitions_sub_, episodes_sub_;
+  Subscription transitions_sub_, episodes_sub_, labelled_sub_, acks_sub_;
 };
 
 Result<LearnerReport> LearnerService::run() {
@@ -162,6 +172,14 @@ Status LearnerService::build_algorithm() {
   if (!algorithm.ok()) return algorithm.status();
   algorithm_ = std::move(algorithm).value();
   needs_ = algorithm_->data_needs();
+  if (!dagger()) return Status::success();
+  auto dagger_config = DaggerConfig::from_key_values(o_.config);
+  if (!dagger_config.ok()) return dagger_config.status().with_context("dagger job '" + o_.job_id + "'");
+  PIANOLA_RETURN_IF_ERROR(dagger_config->require_expert().with_context("dagger job '" + o_.job_id + "'"));
+  if (algorithm_->name() == "droq")
+    return invalid_argument("dagger job '" + o_.job_id +
+                            "' trains a student by behaviour cloning: set learner.algorithm = bc, not droq");
+  dagger_ = std::make_unique<DaggerTracker>(*dagger_config);
   return Status::success();
 }
 
@@ -186,6 +204,7 @@ Status LearnerService::resume() {
   if (!point->has_value()) return Status::success();
   const ResumePoint& p = **point;
   PIANOLA_RETURN_IF_ERROR(algorithm_->load_state(p.archive).with_context("resuming from " + p.path));
+  if (dagger_) PIANOLA_RETURN_IF_ERROR(dagger_->restore(p.archive.metadata).with_context("resuming from " + p.path));
   env_steps_base_ = p.env_steps;
   version_ = p.version;
   current_version_ = version_;
@@ -209,7 +228,12 @@ Status LearnerService::make_feed() {
   replay_ = std::make_unique<ReplayBuffer>(needs_.replay_capacity, trajectory_, o_.state_dim, o_.action_dim);
   if (report_.resumed && o_.save_replay) restore_replay();
   const int64_t batch = needs_.batch_size;
-  const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(needs_.warmup_steps, batch);
+  int64_t warmup = needs_.warmup_steps;
+  if (dagger_) {  // the paper's warm-up: whole expert trajectories of this clip
+    auto c = DaggerConfig::from_key_values(o_.config);
+    warmup = static_cast<int64_t>(c->warmup_trajectories) * static_cast<int64_t>(clip_.num_steps);
+  }
+  const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(warmup, batch);
   const auto slack =
       std::max<int64_t>(2 * kDefaultTransitionBatch, static_cast<int64_t>(std::ceil(8.0 / needs_.updates_per_step)));
   limiter_ = std::make_unique<SamplesPerInsertLimiter>(needs_.updates_per_step * static_cast<double>(batch), min_size,
@@ -262,7 +286,7 @@ Status LearnerService::open_endpoints() {
 Status LearnerService::announce_job() {
   JobSpec spec;
   spec.job_id = o_.job_id;
-  spec.kind = JobKind::kSpecialist;
+  spec.kind = o_.kind;
   spec.song_spec = o_.song;
   spec.clip_spec = clip_;
   spec.seed = o_.seed;
@@ -278,12 +302,15 @@ Status LearnerService::announce_job() {
 }
 
 Status LearnerService::subscribe() {
+  if (dagger_) PIANOLA_RETURN_IF_ERROR(subscribe_dagger());
   SubscribeOptions<TransitionBatch> t_opts;
   t_opts.want = [this](const TransitionBatch& b) { return b.job_id == o_.job_id; };
-  auto t_sub = bus_.subscribe<TransitionBatch>(
-      topics::kTransitions, [this](const TransitionBatch& b) { on_transitions(b); }, t_opts);
-  if (!t_sub.ok()) return t_sub.status();
-  transitions_sub_ = std::move(t_sub).value();
+  if (!dagger_) {
+    auto t_sub = bus_.subscribe<TransitionBatch>(
+        topics::kTransitions, [this](const TransitionBatch& b) { on_transitions(b); }, t_opts);
+    if (!t_sub.ok()) return t_sub.status();
+    transitions_sub_ = std::move(t_sub).value();
+  }
   SubscribeOptions<EpisodeStats> e_opts;
   e_opts.want = [this](const EpisodeStats& e) { return e.job_id == o_.job_id; };
   auto e_sub = bus_.subscribe<EpisodeStats>(
@@ -325,18 +352,79 @@ void LearnerService::on_transitions(const TransitionBatch& batch) {
     actor_seen_[batch.actor_id] = Clock::now();
   }
   for (const Transition& t : batch.transitions) {
-    Status st = Status::success();
-    if (auto why = refusal(t)) st = invalid_argument(*why);
-    if (st.ok()) st = replay_->add(t);
-    if (!st.ok()) {
+    if (auto why = refusal(t)) {
       ++dropped_;
-      drop_log_.log(LogLevel::kWarn, who_, "refused a transition from " + t.actor_id + ": " + st.message());
+      drop_log_.log(LogLevel::kWarn, who_, "refused a transition from " + t.actor_id + ": " + *why);
       continue;
     }
-    const uint64_t current = current_version_.load();
-    lag_.add(current - std::min(current, t.policy_version));
-    limiter_->record_insert();
+    insert(t, t.actor_id);
   }
+}
+
+// Into the replay buffer (which checks sizes and the step), counted by the limiter; refused ones
+// are counted and logged.
+void LearnerService::insert(const Transition& t, const std::string& sender) {
+  if (const Status st = replay_->add(t); !st.ok()) {
+    ++dropped_;
+    drop_log_.log(LogLevel::kWarn, who_, "refused a transition from " + sender + ": " + st.message());
+    return;
+  }
+  const uint64_t current = current_version_.load();
+  lag_.add(current - std::min(current, t.policy_version));
+  limiter_->record_insert();
+}
+
+Status LearnerService::subscribe_dagger() {
+  SubscribeOptions<LabelledSteps> l_opts;
+  l_opts.want = [this](const LabelledSteps& c) { return c.job_id == o_.job_id; };
+  auto l_sub = bus_.subscribe<LabelledSteps>(
+      topics::kLabelledSteps, [this](const LabelledSteps& c) { on_labelled(c); }, l_opts);
+  if (!l_sub.ok()) return l_sub.status();
+  labelled_sub_ = std::move(l_sub).value();
+  SubscribeOptions<DatasetAck> a_opts;
+  a_opts.want = [this](const DatasetAck& a) { return a.job_id == o_.job_id; };
+  auto a_sub = bus_.subscribe<DatasetAck>(
+      topics::kDatasetAcks, [this](const DatasetAck& a) { dagger_->acknowledge(a); }, a_opts);
+  if (!a_sub.ok()) return a_sub.status();
+  acks_sub_ = std::move(a_sub).value();
+  return Status::success();
+}
+
+// A collector's relabelled steps: each becomes a replay transition whose action is the expert's
+// label (what the student learns to imitate; DAgger trains on all data, so no staleness limit).
+// Resent chunks (for a recorder that missed them) were trained on already and are skipped.
+void LearnerService::on_labelled(const LabelledSteps& c) {
+  if (c.resent) return;
+  if (c.clip_index != clip_.index) {
+    ++dropped_;
+    drop_log_.log(LogLevel::kWarn, who_,
+                  "refused steps of clip " + std::to_string(c.clip_index) + " from " + c.collector_id);
+    return;
+  }
+  {
+    std::lock_guard lock(actors_mu_);
+    actor_seen_[c.collector_id] = Clock::now();
+  }
+  const size_t n = c.num_steps, sd = c.states.size() / (n + 1), ad = c.expert_actions.size() / n;
+  Transition t;
+  t.job_id = c.job_id;
+  t.actor_id = c.collector_id;
+  t.clip_index = c.clip_index;
+  t.policy_version = c.policy_version;
+  for (size_t i = 0; i < n; ++i) {
+    t.step = c.first_step + static_cast<uint32_t>(i);
+    t.state.assign(c.states.begin() + static_cast<std::ptrdiff_t>(i * sd),
+                   c.states.begin() + static_cast<std::ptrdiff_t>((i + 1) * sd));
+    t.next_state.assign(c.states.begin() + static_cast<std::ptrdiff_t>((i + 1) * sd),
+                        c.states.begin() + static_cast<std::ptrdiff_t>((i + 2) * sd));
+    t.action.assign(c.expert_actions.begin() + static_cast<std::ptrdiff_t>(i * ad),
+                    c.expert_actions.begin() + static_cast<std::ptrdiff_t>((i + 1) * ad));
+    t.reward = c.rewards[i];
+    t.terminal = c.last && i + 1 == n && c.terminal;
+    t.truncated = c.last && i + 1 == n && !c.terminal;
+    insert(t, c.collector_id);
+  }
+  if (c.last) dagger_->record(c);
 }
 
 Invalid LearnerService::refusal(const Transition& t) const {
@@ -355,7 +443,12 @@ Invalid LearnerService::refusal(const Transition& t) const {
 bool LearnerService::done(uint64_t env_steps) {
   bool done = report_.budget_spent =
       env_steps >= o_.step_budget || (o_.update_budget > 0 && algorithm_->updates() >= o_.update_budget);
-  if (eval_.reached(o_.target_f1)) done = report_.reached_target = true;
+  if (dagger_) {
+    report_.budget_spent = done = done || dagger_->budget_spent();
+    if (dagger_->reached()) done = report_.reached_target = true;
+  } else if (eval_.reached(o_.target_f1)) {
+    done = report_.reached_target = true;
+  }
   return done;
 }
 
@@ -388,7 +481,7 @@ void LearnerService::tick(uint64_t env_steps) {
                   needs_.updates_per_step, collection_name(service_.collection));
     log_line(LogLevel::kInfo, who_,
              "env steps " + std::to_string(env_steps) + ", updates " + std::to_string(algorithm_->updates()) + ratio +
-                 ", weights v" + std::to_string(version_) + last_off_wire_);
+                 ", weights v" + std::to_string(version_) + dagger_progress() + last_off_wire_);
     log_time_ = now;
   }
   if (training_started_ && now - checkpoint_time_ >= std::chrono::duration<double>(o_.checkpoint_every_s)) {
@@ -396,6 +489,18 @@ void LearnerService::tick(uint64_t env_steps) {
     if (!st.ok()) log_line(LogLevel::kWarn, who_, "checkpoint failed (training continues): " + st.message());
     checkpoint_time_ = now;
   }
+}
+
+// ", trajectories 12 (5 expert), student return 310.2 / target 402.1, expert F1 0.91, 3 unrecorded".
+std::string LearnerService::dagger_progress() const {
+  if (!dagger_) return "";
+  const DaggerTracker::Snapshot d = dagger_->snapshot();
+  char line[200];
+  std::snprintf(line, sizeof line,
+                ", trajectories %llu (%llu expert), student return %.1f / target %.1f, expert F1 %.3f, %llu unrecorded",
+                static_cast<unsigned long long>(d.trajectories), static_cast<unsigned long long>(d.expert_trajectories),
+                d.best_student_return, d.target_return, d.expert_f1, static_cast<unsigned long long>(d.unrecorded));
+  return line;
 }
 
 void LearnerService::publish_telemetry(uint64_t env_steps, Clock::time_point now) {
@@ -556,12 +661,49 @@ Archive LearnerService::checkpoint_archive(uint64_t env_steps) const {
   a.metadata["seed"] = std::to_string(o_.seed);
   a.metadata["policy.architecture"] = policy.architecture;
   a.metadata["created_unix_s"] = std::to_string(unix_now());
+  if (dagger_)
+    for (const auto& [k, v] : dagger_->to_metadata()) a.metadata[k] = v;
   return a;
+}
+
+// A dagger job is done once a recorder has every trajectory this learner trained on (collectors
+// keep resending them until then): waits for its acknowledgements, or for a stop.
+void LearnerService::wait_for_recorder() {
+  if (!dagger_ || !report_.reached_target) return;
+  while (!dagger_->wait_all_recorded(std::chrono::seconds(1))) {
+    if (stop_requested()) {
+      report_.reached_target = false;  // stopped before the data was safe: not a success
+      return;
+    }
+    if (!waiting_for_recorder_logged_) {
+      log_line(LogLevel::kInfo, who_,
+               "target reached; waiting for a recorder (pianola dataset record DIR) to acknowledge " +
+                   std::to_string(dagger_->snapshot().unrecorded) + " trajectories");
+      waiting_for_recorder_logged_ = true;
+    }
+  }
+}
+
+void LearnerService::fill_dagger_report() {
+  if (!dagger_) return;
+  const DaggerTracker::Snapshot d = dagger_->snapshot();
+  report_.dagger = true;
+  report_.trajectories = d.trajectories;
+  report_.expert_trajectories = d.expert_trajectories;
+  report_.recorded = d.recorded;
+  report_.unrecorded = d.unrecorded;
+  report_.expert_return = d.expert_return;
+  report_.target_return = d.target_return;
+  report_.best_student_return = d.best_student_return;
+  report_.best_student_f1 = d.best_student_f1;
+  report_.expert_f1 = d.expert_f1;
 }
 
 // Stopped (budget, target, shutdown or options.stop): the last weights and a checkpoint.
 Result<LearnerReport> LearnerService::finish() {
   limiter_->close();
+  wait_for_recorder();
+  fill_dagger_report();
   if (since_publish_ > 0) publish_weights();
   PIANOLA_RETURN_IF_ERROR(write_checkpoint());
   report_.env_steps = env_steps();
@@ -590,7 +732,7 @@ Result<LearnerReport> LearnerService::finish() {
 const char* run_outcome(const LearnerReport& r) {
   if (r.reached_target) return "succeeded";
   if (!r.budget_spent) return "stopped";
-  return r.target_f1 > 0 ? "below_target" : "budget_spent";
+  return r.target_f1 > 0 || r.dagger ? "below_target" : "budget_spent";
 }
 
 Result<LearnerReport> run_learner(Bus& bus, const LearnerOptions& options, ShutdownSignal& shutdown) {

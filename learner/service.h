@@ -18,6 +18,12 @@ namespace pianola::learner {
 
 struct LearnerOptions {
   std::string job_id;
+  // kSpecialist: DroQ (or any replay algorithm) on actors' transitions. kDagger: a student
+  // (learner.algorithm = bc) on collectors' LabelledSteps (collector/), whose config holds the
+  // job's dagger.* keys (common/dagger_config.h); it succeeds when a student episode reaches the
+  // target return and a recorder has every trajectory, and spends its budget at
+  // dagger.max_trajectories.
+  JobKind kind = JobKind::kSpecialist;
   std::string learner_id;  // e.g. "learner@host:pid"
   Song song;
   uint32_t clip_index = 0;
@@ -69,6 +75,11 @@ struct LearnerReport {
   // The run's budgets and target, as given (LearnerOptions), so that every report states them.
   uint64_t step_budget = 0, update_budget = 0;
   double target_f1 = 0;
+  // Dagger jobs (kind kDagger): the collection's account (learner/dagger_tracker.h).
+  bool dagger = false;
+  uint64_t trajectories = 0, expert_trajectories = 0, recorded = 0, unrecorded = 0;
+  double expert_return = 0, target_return = 0, best_student_return = 0;
+  float best_student_f1 = 0, expert_f1 = 0;
 };
 
 // What a finished run amounts to: "succeeded" (target reached), "below_target" (a budget spent

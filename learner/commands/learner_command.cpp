@@ -8,6 +8,7 @@
 #include "actors/env/task.h"
 #include "common/cli/args.h"
 #include "common/cli/job_args.h"
+#include "common/dagger_config.h"
 #include "common/json.h"
 #include "common/log.h"
 #include "learner/droq_config.h"
@@ -22,7 +23,7 @@ constexpr const char* kUsage =
     "usage: pianola learner (--song FILE | --builtin NAME) [--clip K] --out DIR [--steps S] [--job ID]\n"
     "                       [--target-f1 X] [--seed N] [--config FILE] [--set k=v,...] [--reward ot|none]\n"
     "                       [--checkpoint-every S] [--publish-every N] [--max-policy-lag N] [--no-replay-file]\n"
-    "                       [DDS flags]\n"
+    "                       [--expert-job ID] [DDS flags]\n"
     "\n"
     "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [--no-replay-file]\n"
     "                       [DDS flags]\n"
@@ -33,6 +34,12 @@ constexpr const char* kUsage =
     "DIR/<job>/v<version>.pnl (and over DDS) and its replay buffer to DIR/<job>/replay.bin (1.5 KB a\n"
     "transition; not with --no-replay-file). Restarted with the same --out it resumes from the newest\n"
     "valid checkpoint and its replay file. Prints a JSON report on stdout when done.\n"
+    "\n"
+    "With --expert-job ID the job is a dagger job instead: a student (learner.algorithm = bc unless\n"
+    "--set says) learns by behaviour cloning from what `pianola collector --job JOB` processes collect\n"
+    "with the specialist ID as expert (its newest checkpoint over DDS); it succeeds when a student\n"
+    "episode's return reaches dagger.target_return_fraction of the expert's and a recorder\n"
+    "(`pianola dataset record DIR`) has every trajectory on disk. The job id defaults to ID.dagger.\n"
     "\n"
     "With --scheduler it takes jobs from `pianola scheduler` instead, one after another (song, clip,\n"
     "seed, budget and target come with each lease; a resumed job's checkpoint is pulled over DDS when\n"
@@ -55,6 +62,14 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
       static_cast<unsigned long long>(r.checkpoint_version), r.resumed ? "true" : "false",
       static_cast<long long>(r.replay_restored), static_cast<unsigned long long>(r.dropped), r.last_eval_f1,
       r.best_eval_f1, r.last_return, r.idle_fraction, r.reached_target ? "true" : "false", stopped ? "true" : "false");
+  if (r.dagger)  // one more line: the collection's account
+    std::printf("{\"job\":%s,\"dagger\":{\"trajectories\":%llu,\"expert_trajectories\":%llu,\"recorded\":%llu,"
+                "\"unrecorded\":%llu,\"expert_f1\":%.4f,\"expert_return\":%.3f,\"target_return\":%.3f,"
+                "\"best_student_return\":%.3f,\"best_student_f1\":%.4f}}\n",
+                json_quote(job).c_str(), static_cast<unsigned long long>(r.trajectories),
+                static_cast<unsigned long long>(r.expert_trajectories), static_cast<unsigned long long>(r.recorded),
+                static_cast<unsigned long long>(r.unrecorded), r.expert_f1, r.expert_return, r.target_return,
+                r.best_student_return, r.best_student_f1);
   std::fflush(stdout);
 }
 
@@ -66,6 +81,7 @@ int fail(const Status& st) { return command_failure("learner", st); }
 std::vector<ConfigCheck> job_config_checks() {
   return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); },
+          [](const auto& kv) { return DaggerConfig::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::algorithm_for(kv).status(); }};
 }
 
@@ -122,6 +138,7 @@ int learner_command_main(int argc, char** argv) {
       {"scheduler", false, "take jobs from the scheduler (song, clip, budget come with each lease)"},
       {"jobs", true, "with --scheduler: exit after N finished jobs (default 0: until stopped)"},
       {"no-replay-file", false, "do not save the replay buffer beside checkpoints nor restore it on resume"},
+      {"expert-job", true, "a dagger job: train a student from collectors, with the specialist ID as expert"},
   });
   auto parsed = parse_command("learner", argc, argv, 2, flags, kUsage);
   if (auto* code = std::get_if<int>(&parsed)) return *code;
@@ -148,6 +165,12 @@ int learner_command_main(int argc, char** argv) {
   o.song = std::move(song).value();
   o.clip_index = static_cast<uint32_t>(*clip);
   o.job_id = args->get_or("job", default_job_id(o.song, o.clip_index));
+  if (args->has("expert-job")) {
+    o.kind = JobKind::kDagger;
+    o.job_id = args->get_or("job", *args->get("expert-job") + ".dagger");
+    (*config)["dagger.expert_job"] = *args->get("expert-job");
+    config->try_emplace("learner.algorithm", "bc");
+  }
   o.learner_id = process_id("learner");
   o.seed = static_cast<uint64_t>(*seed);
   o.checkpoint_dir = *args->get("out");
