@@ -61,17 +61,18 @@ struct ConfigPrefix {
 
 // Every prefix in use, one line each ("<prefix> keys belong to <owner>"). A new component's config
 // adds its prefix here.
-inline constexpr std::array<ConfigPrefix, 5> kConfigPrefixes = {{
+inline constexpr std::array<ConfigPrefix, 6> kConfigPrefixes = {{
     {"scene.", "the env's scene (actors/env/config.h)", true},
     {"task.", "the env's task (actors/env/config.h)", true},
     {"learner.", "the learner service: learner.algorithm (learner/registry.h)", true},
     {"droq.", "the DroQ learner (learner/droq_config.h)", true},
+    {"bc.", "the behaviour-cloning (DAgger student) learner (learner/bc_config.h)", true},
     {"job.", "the scheduler, which sends them with each lease (give --steps or --target-f1 instead)", false},
 }};
 
 // Ok when `key` is well formed ([A-Za-z0-9_.-]+) and its prefix is one of kConfigPrefixes with
 // in_job_config. Else invalid_argument naming the key, e.g. "config key 'drq.lr' has an unknown
-// prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., learner., droq., job.)". The component
+// prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., learner., droq., bc., job.)". The component
 // tables check the keys under their own prefixes.
 Status check_job_config_key(std::string_view key);
 // Ok when `value` has no leading or trailing whitespace and no control characters (what a

@@ -5,9 +5,10 @@
 # libtorch headers, and only the light ones (torch/types.h, torch/autograd.h, torch/utils.h,
 # torch/cuda.h; not torch/torch.h, whose nn/optim/data/serialize parts are unused):
 # about 20 s per TU. Torch's include directories come from imported targets, so they are -isystem.
-# pianola_droq_config: DroqConfig and the service's ServiceConfig (learner.*) with their field tables alone, without libtorch, so that the commands
-# that start learners from the pianola binary (train, up) check droq.* keys before starting any.
-add_library(pianola_droq_config STATIC droq_config.cpp service_config.cpp)
+# pianola_droq_config: the algorithms' configs (DroqConfig, BcConfig) and the service's ServiceConfig
+# (learner.*) with their field tables alone, without libtorch, so that the commands that start
+# learners from the pianola binary (train, up) check droq.* and bc.* keys before starting any.
+add_library(pianola_droq_config STATIC droq_config.cpp bc_config.cpp service_config.cpp)
 target_link_libraries(pianola_droq_config PUBLIC pianola_common PRIVATE pianola_warnings)
 add_library(pianola_learner STATIC rate_limiter.cpp replay.cpp droq.cpp droq_losses.cpp algorithm.cpp droq_algorithm.cpp
                                    registry.cpp checkpoints.cpp telemetry.cpp blas_info.cpp service.cpp leased.cpp)

@@ -9,8 +9,9 @@
 
 namespace pianola {
 
-// The env's keys and DroQ's, by their own tables. DroQ's is pianola_droq_config, which links no
-// libtorch (learner/CMakeLists.txt); the learning algorithm's name is checked by pianola-learner.
+// The env's keys, DroQ's and the BC student's, by their own tables. Theirs are pianola_droq_config,
+// which links no libtorch (learner/CMakeLists.txt); the learning algorithm's name is checked by
+// pianola-learner.
 std::vector<ConfigCheck> job_config_checks();
 
 }  // namespace pianola

@@ -10,6 +10,7 @@
 #include "common/cli/job_args.h"
 #include "common/json.h"
 #include "common/log.h"
+#include "learner/bc_config.h"
 #include "learner/droq_config.h"
 #include "learner/leased.h"
 #include "learner/registry.h"
@@ -61,11 +62,12 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
 int fail(const Status& st) { return command_failure("learner", st); }
 
 // The whole effective config is checked before anything starts: the env's keys too (the actors
-// use them, but a typo should stop the job here, not on every actor), DroQ's, and the learning
-// algorithm's name.
+// use them, but a typo should stop the job here, not on every actor), DroQ's, the BC student's, and
+// the learning algorithm's name.
 std::vector<ConfigCheck> job_config_checks() {
   return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::BcConfig::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::algorithm_for(kv).status(); }};
 }
 

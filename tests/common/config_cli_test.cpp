@@ -64,12 +64,14 @@ const std::vector<BadSetting>& bad_settings() {
   static const std::vector<BadSetting> kBad = {
       {"drq.lr=5", "drq.lr",
        "config key 'drq.lr' has an unknown prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., "
-       "learner., droq., job.)"},
+       "learner., droq., bc., job.)"},
       {"scene.hand= x", "scene.hand", "config key 'scene.hand' = ' x': expected one of shadow_e3m5"},
       {"task.energy_coef=inf", "task.energy_coef",
        "config key 'task.energy_coef' = 'inf': expected a finite decimal number >= 0"},
       {"droq.replay_capacity=1e12", "droq.replay_capacity",
        "config key 'droq.replay_capacity' = '1e12': expected a whole number in [1, 100000000]"},
+      {"bc.label_clip=inf", "bc.label_clip",
+       "config key 'bc.label_clip' = 'inf': expected a finite decimal number in (0, 1)"},
   };
   return kBad;
 }

@@ -1,5 +1,6 @@
-// The component tables on common/config.h: EnvSettings (actors/env/config.h) and DroqConfig
-// (learner/droq_config.h, built without libtorch as pianola_droq_config). Their text is pinned byte for
+// The component tables on common/config.h: EnvSettings (actors/env/config.h), DroqConfig
+// (learner/droq_config.h) and BcConfig (learner/bc_config.h), the last two built without libtorch as
+// pianola_droq_config. Their text is pinned byte for
 // byte (checkpoints and job configs written before the port must read back the same), and the strict
 // rules apply to their keys.
 #include <string>
@@ -7,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "actors/env/config.h"
+#include "learner/bc_config.h"
 #include "learner/droq_config.h"
 
 namespace pianola {
@@ -136,6 +138,26 @@ TEST(DroqConfigTable, SizesHaveUpperBounds) {
   c = learner::DroqConfig();
   c.log_std_max = -30;
   EXPECT_NE(c.validate().message().find("droq.log_std_max = -30 is out of range"), std::string::npos);
+}
+
+// The BC student's keys are checked here, without libtorch, as a job config's are by train and up
+// (deploy/fleet/config_checks.cpp): a bad or unknown bc. key is refused naming it; the other
+// prefixes are left to their tables.
+TEST(BcConfigTable, StrictWithoutLibtorch) {
+  auto defaults = learner::BcConfig::from_key_values({{"droq.hidden", "64"}, {"task.reward", "none"}});
+  ASSERT_TRUE(defaults.ok()) << defaults.status().message();
+  EXPECT_EQ(defaults->to_key_values().at("bc.updates_per_step"), "0.5");
+  auto back = learner::BcConfig::from_key_values(defaults->to_key_values());
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->to_key_values(), defaults->to_key_values());
+  auto bad = learner::BcConfig::from_key_values({{"bc.label_clip", "1.5"}});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().message(), "bc.label_clip = 1.5 is out of range: expected a finite decimal number in (0, 1)");
+  auto typo = learner::BcConfig::from_key_values({{"bc.label_clipp", "0.9"}});
+  ASSERT_FALSE(typo.ok());
+  EXPECT_NE(typo.status().message().find("unknown config key 'bc.label_clipp' (did you mean 'bc.label_clip'?"),
+            std::string::npos)
+      << typo.status().message();
 }
 
 }  // namespace

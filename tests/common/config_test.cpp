@@ -246,16 +246,16 @@ TEST(ConfigPrefixes, OneListEachEndingInADot) {
 }
 
 TEST(ConfigPrefixes, AJobConfigKeyNeedsAKnownPrefix) {
-  for (const char* ok : {"droq.lr", "scene.hand", "task.reward", "droq.anything_the_table_will_judge"})
+  for (const char* ok : {"droq.lr", "scene.hand", "task.reward", "bc.lr", "droq.anything_the_table_will_judge"})
     EXPECT_TRUE(check_job_config_key(ok).ok()) << ok;
   EXPECT_EQ(check_job_config_key("drq.lr").message(),
             "config key 'drq.lr' has an unknown prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., "
-            "learner., droq., job.)");
+            "learner., droq., bc., job.)");
   EXPECT_EQ(check_job_config_key("trainer.lr").message(),
             "config key 'trainer.lr' has an unknown prefix 'trainer.' (known prefixes: scene., task., learner., droq., "
-            "job.)");
+            "bc., job.)");
   EXPECT_EQ(check_job_config_key("seed").message(),
-            "config key 'seed' has no prefix (known prefixes: scene., task., learner., droq., job.)");
+            "config key 'seed' has no prefix (known prefixes: scene., task., learner., droq., bc., job.)");
   EXPECT_NE(check_job_config_key(".lr").message().find("has no prefix"), std::string::npos);
   EXPECT_EQ(check_job_config_key("droq.lr ").message(),
             "config key 'droq.lr ' is not a valid key: keys use only letters, digits, '_', '.' and '-'");
