@@ -1,5 +1,6 @@
 #include "learner/registry.h"
 
+#include "learner/bc_algorithm.h"
 #include "learner/droq_algorithm.h"
 
 namespace pianola::learner {
@@ -10,6 +11,10 @@ std::vector<AlgorithmSpec> algorithm_registry() {
        "DroQ: SAC with dropout + LayerNorm Q ensembles (learner/droq.h)",
        make_droq,
        {{"droq.hidden", "32"}, {"droq.layers", "2"}, {"droq.batch_size", "8"}, {"droq.warmup_steps", "8"}}},
+      {"bc",
+       "behaviour cloning: the DAgger student, NLL of expert labels (learner/bc.h)",
+       make_bc,
+       {{"bc.hidden", "32"}, {"bc.layers", "2"}, {"bc.batch_size", "8"}, {"bc.warmup_steps", "8"}}},
   };
 }
 
