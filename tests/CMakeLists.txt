@@ -66,6 +66,10 @@ pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_te
 # DroQ's target, losses and Polyak rule on hand-computed tensors (includes libtorch: its flags).
 pianola_test(learner_droq_losses_test 0 learner/droq_losses_test.cpp LIBS pianola_learner ${TORCH_LIBRARIES})
 target_compile_options(learner_droq_losses_test PRIVATE ${TORCH_CXX_FLAGS})
+# The DAgger student (bc): its config, its NLL by hand, learning a synthetic expert, the Eigen
+# policy on its weights, save/load.
+pianola_test(learner_bc_test 0 learner/bc_test.cpp LIBS pianola_learner ${TORCH_LIBRARIES} pianola_policy)
+target_compile_options(learner_bc_test PRIVATE ${TORCH_CXX_FLAGS})
 # learner + actors as real processes, real signals (they share pianola's real topic names: SERIAL).
 pianola_test(learner_fleet_test 65 SERIAL learner/fleet_test.cpp)
 # A specialist learns the easiest built-in task (`pianola train` + `pianola eval`, real processes):
