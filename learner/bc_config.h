@@ -25,8 +25,9 @@ struct BcConfig {
   int batch_size = 256;       // (ours) the expert's
   // (ours) gradient steps per collected step: G = 0.5 x 550 = 275 per 550-step round. A BC update
   // is one actor forward + backward, 0.53 GFLOP at the reference sizes against DroQ's 2.82, so 0.5
-  // costs about as much learner time per env step as DroQ's default 0.1; 275 x 256 = 70k samples a
-  // round is some 20 passes over D after the warm-up round, one pass once D holds ~70k steps.
+  // is about the FLOPs per env step of DroQ's default 0.1 (measured: 9.5 ms per update at batch
+  // 256 on one core, 2.6 s of training per round); 275 x 256 = 70k samples a round is some 20
+  // passes over D after the warm-up, one pass once D holds ~70k steps.
   double updates_per_step = 0.5;
   int warmup_steps = 2750;  // (paper) 5 expert trajectories x 550 steps before the first update
   // (ours) DAgger trains on ALL data so far: 500k steps is ~900 rounds of 550, above the paper's
