@@ -24,7 +24,7 @@ std::vector<FlagSpec> song_flags() {
 
 std::vector<FlagSpec> config_flags() {
   return {
-      {"config", true, "file of 'key = value' lines (droq.*, task.*, scene.*)"},
+      {"config", true, "file of 'key = value' lines (droq.*, bc.*, learner.*, task.*, scene.*)"},
       {"set", true, "overrides, e.g. droq.batch_size=128,task.reward=none"},
       {"reward", true, "reward variant: ot (default) or none"},
       {"hand", true, "hand registry entry (default shadow_e3m5)"},
