@@ -11,6 +11,7 @@
 #include "common/dagger_config.h"
 #include "common/json.h"
 #include "common/log.h"
+#include "learner/bc_config.h"
 #include "learner/droq_config.h"
 #include "learner/leased.h"
 #include "learner/registry.h"
@@ -76,12 +77,13 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
 int fail(const Status& st) { return command_failure("learner", st); }
 
 // The whole effective config is checked before anything starts: the env's keys too (the actors
-// use them, but a typo should stop the job here, not on every actor), DroQ's, and the learning
-// algorithm's name.
+// use them, but a typo should stop the job here, not on every actor), DroQ's, the BC student's, and
+// the learning algorithm's name.
 std::vector<ConfigCheck> job_config_checks() {
   return {[](const auto& kv) { return env::EnvSettings::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::DroqConfig::from_key_values(kv).status(); },
           [](const auto& kv) { return DaggerConfig::from_key_values(kv).status(); },
+          [](const auto& kv) { return learner::BcConfig::from_key_values(kv).status(); },
           [](const auto& kv) { return learner::algorithm_for(kv).status(); }};
 }
 
