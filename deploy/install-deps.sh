@@ -19,8 +19,10 @@ packages=(
   libssl-dev
   # reading JSON (status bodies)
   nlohmann-json3-dev
-  # tests
-  libgtest-dev libgmock-dev python3-scipy python3-mido python3-numpy iproute2 procps
+  # the RP1M++ dataset format (common/dataset)
+  libhdf5-dev
+  # tests (hdf5-tools: h5dump for looking at shards; python3-h5py: the export interop test)
+  libgtest-dev libgmock-dev python3-scipy python3-mido python3-numpy iproute2 procps hdf5-tools python3-h5py
 )
 
 SUDO=""
