@@ -13,6 +13,7 @@ add_subdirectory(policy)      # pianola_policy: the policy registry and its Eige
 add_subdirectory(checkpoint)  # pianola_checkpoint: the archive format, checkpoints over DDS, the file store
 add_subdirectory(scheduling)  # pianola_scheduling: the scheduler's clients (submit, control, leases), no SQLite
 add_subdirectory(plot)        # pianola_plot: PNG line charts (canvas, bitmap font, PNG encoder, CSV columns)
+add_subdirectory(dataset)     # pianola_dataset: RP1M++ shards (HDF5), readers, sampler, export; pianola dataset
 add_subdirectory(cli)         # pianola_cli: flags, the Command type, the flags every job command shares
 add_subdirectory(tools)       # pianola_common_tools: pianola topic | song | ckpt | plot
 add_subdirectory(bench)       # pianola_common_bench: pianola bench transport
