@@ -6,6 +6,7 @@
 
 #include "actors/commands/commands.h"
 #include "cli/bench_command.h"
+#include "common/dataset/commands.h"
 #include "common/process.h"
 #include "common/tools/commands.h"
 #include "deploy/fleet/commands.h"
@@ -19,7 +20,7 @@ std::vector<pianola::Command> all_commands() {
       pianola::env_command(),    pianola::ckpt_command(),      pianola::actor_command(),  pianola::train_command(),
       pianola::eval_command(),   pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
       pianola::cancel_command(), pianola::retry_command(),     pianola::agent_command(),  pianola::monitor_command(),
-      pianola::plot_command(),
+      pianola::plot_command(),   pianola::dataset_command(),
   };
 }
 

@@ -9,3 +9,7 @@ add_library(pianola_dataset STATIC atomic.cpp h5.cpp validate.cpp writer.cpp rea
 target_link_libraries(pianola_dataset PUBLIC pianola_common pianola_music HDF5::HDF5 PRIVATE pianola_warnings)
 # The version stamped into every shard (as cli/ stamps `pianola version`).
 target_compile_definitions(pianola_dataset PRIVATE PIANOLA_VERSION="${PROJECT_VERSION}")
+
+# pianola_dataset_tools: `pianola dataset inspect | export` (commands.h: other rooms add verbs).
+add_library(pianola_dataset_tools STATIC dataset_command.cpp)
+target_link_libraries(pianola_dataset_tools PUBLIC pianola_cli PRIVATE pianola_dataset pianola_warnings)
