@@ -7,6 +7,7 @@
 
 #include "actors/bench/bench_env.h"
 #include "common/bench/bench_transport.h"
+#include "common/dataset/bench/bench_dataset.h"
 #include "common/process.h"
 #include "deploy/fleet/bench/bench_fleet.h"
 #include "scheduler/bench/bench_scheduler.h"
@@ -24,13 +25,14 @@ int run_bench(int argc, char** argv) {
   if (verb == "scheduler-workers") return bench_scheduler_workers_main(argc, argv);
   if (verb == "join") return bench_join_main(argc, argv);
   if (verb == "join-peer") return bench_join_peer_main(argc, argv);
+  if (verb == "dataset") return bench_dataset_main(argc, argv);
   if (verb == "learner") {  // needs libtorch: lives in pianola-learner
     const Status st = exec_sibling("pianola-learner", argv);
     std::fprintf(stderr, "pianola bench: %s\n", st.message().c_str());
     return 1;
   }
   std::fprintf(stderr,
-               "usage: pianola bench transport|env|learner|fleet|scheduler|join [--json] [--help]\n"
+               "usage: pianola bench transport|env|learner|fleet|scheduler|join|dataset [--json] [--help]\n"
                "  transport  transitions/s over DDS for every vendor pairing, against ddsperf\n"
                "  env        piano env control steps/s on one core, against raw MuJoCo stepping\n"
                "  learner    DroQ updates/s and FLOP/s, against a large single-thread GEMM\n"
@@ -38,14 +40,16 @@ int run_bench(int argc, char** argv) {
                "  scheduler  lease grants/s, grant latency, RSS, DB size for 100..10,000 virtual workers,\n"
                "             against raw SQLite durable commits/s\n"
                "  join       join time of N actor processes and the monitor's CPU while watching them,\n"
-               "             against bare DDS discovery of N writers\n");
+               "             against bare DDS discovery of N writers\n"
+               "  dataset    RP1M++ shards: bytes per step, write MB/s against a raw HDF5 write,\n"
+               "             read and window-sampler rates\n");
   return 2;
 }
 
 }  // namespace
 
 Command bench_command() {
-  return {"bench", "benchmarks (transport, env, learner, fleet, scheduler, join)", &run_bench};
+  return {"bench", "benchmarks (transport, env, learner, fleet, scheduler, join, dataset)", &run_bench};
 }
 
 }  // namespace pianola

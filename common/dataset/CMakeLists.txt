@@ -13,3 +13,7 @@ target_compile_definitions(pianola_dataset PRIVATE PIANOLA_VERSION="${PROJECT_VE
 # pianola_dataset_tools: `pianola dataset inspect | export` (commands.h: other rooms add verbs).
 add_library(pianola_dataset_tools STATIC dataset_command.cpp)
 target_link_libraries(pianola_dataset_tools PUBLIC pianola_cli PRIVATE pianola_dataset pianola_warnings)
+
+# pianola_dataset_bench: `pianola bench dataset` (synthetic but realistic shards, bench/synthetic.h).
+add_library(pianola_dataset_bench STATIC bench/bench_dataset.cpp bench/synthetic.cpp)
+target_link_libraries(pianola_dataset_bench PRIVATE pianola_cli pianola_dataset pianola_warnings)
