@@ -7,8 +7,9 @@ include(GoogleTest)
 # The team's shared corpus (MIDI files with licences); tests may read it, the product never does.
 set(PIANOLA_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared directory (reference/, music/)")
 
+# PREFIX names the binary's ctest cases "<PREFIX><Suite>.<Test>" (e.g. dataset.Shard.RoundTrip...).
 function(pianola_test name domain)
-  cmake_parse_arguments(T "SERIAL" "TIMEOUT" "LIBS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "TIMEOUT;PREFIX" "LIBS" ${ARGN})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 180)
   endif()
@@ -23,7 +24,8 @@ function(pianola_test name domain)
   if(T_SERIAL)
     set(serial TRUE)
   endif()
-  gtest_discover_tests(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} TEST_PREFIX "${T_PREFIX}" PROPERTIES TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial}
+                       DISCOVERY_TIMEOUT 60)
 endfunction()
 
 pianola_test(common_unit_test 0 common/qos_test.cpp common/validate_test.cpp common/json_test.cpp common/config_test.cpp)
@@ -33,6 +35,11 @@ pianola_test(common_config_tables_test 0 common/config_tables_test.cpp LIBS pian
 pianola_test(common_config_cli_test 68 common/config_cli_test.cpp)
 # common/music (MIDI, trajectories) and common/policy (the Eigen policy).
 pianola_test(common_music_test 0 common/music_test.cpp LIBS pianola_music)
+# common/dataset: RP1M++ shards on real HDF5 files (round trip, bad input, atomicity, merge, the
+# sampler), `pianola dataset` as the real binary, and an export read back by python3-h5py.
+pianola_test(common_dataset_test 0 PREFIX dataset. common/dataset_test.cpp common/dataset_cli_test.cpp
+             LIBS pianola_dataset pianola_music nlohmann_json::nlohmann_json)
+target_compile_definitions(common_dataset_test PRIVATE PIANOLA_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 pianola_test(common_policy_test 0 common/policy_test.cpp LIBS pianola_policy)
 # common/scheduling: reading the daemon's status body.
 pianola_test(common_status_body_test 0 common/status_body_test.cpp LIBS pianola_scheduling)
