@@ -6,6 +6,7 @@
 #include <fstream>
 #include <hdf5.h>
 #include <set>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -146,6 +147,45 @@ TEST(Shard, OverwriteLeavesNoTemporaryAndReadersSkipHiddenFiles) {
   EXPECT_EQ((*loaded)[0].path, dir + "/a.h5");
   EXPECT_EQ(list_shards(dir + "/none").status().code(), ErrorCode::kNotFound);
   EXPECT_EQ(read_shard(dir + "/none.h5").status().code(), ErrorCode::kNotFound);
+}
+
+// A writer killed (SIGKILL) at random moments while it rewrites shards: every shard file that
+// exists afterwards reads back whole; only hidden temporaries are left behind.
+TEST(Shard, KillNineLeavesNoFileOrACompleteOne) {
+  const std::string dir = testing::temp_dir("dataset");
+  const ShardInfo info = twinkle_info();
+  std::mt19937_64 rng(17);
+  int killed_with_temporary = 0;
+  for (int round = 0; round < 8; ++round) {
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      for (int i = 0;; ++i) {
+        const auto ts = random_trajectories(info, 2 + i % 3, static_cast<uint64_t>(round * 100 + i));
+        if (!write_shard(dir + "/s" + std::to_string(i % 2) + ".h5", info, ts).ok()) ::_exit(3);
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5 + rng() % 60));
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status)) << "the writer exited by itself: " << status;
+    auto listed = list_shards(dir);
+    ASSERT_TRUE(listed.ok());
+    for (const std::string& path : *listed) {
+      auto shard = read_shard(path);
+      EXPECT_TRUE(shard.ok()) << "round " << round << ": " << shard.status().message();
+    }
+    for (const std::string& name : testing::dir_names(dir)) {
+      const bool shard = name == "s0.h5" || name == "s1.h5";
+      const bool temporary = name[0] == '.' && name.ends_with(".tmp");
+      EXPECT_TRUE(shard || temporary) << name;
+      killed_with_temporary += temporary;
+    }
+    for (const std::string& name : testing::dir_names(dir))
+      if (name[0] == '.') std::filesystem::remove(dir + "/" + name);
+  }
+  std::printf("killed mid-write (a temporary left) in %d of 8 rounds\n", killed_with_temporary);
 }
 
 TEST(Shard, MergeDeduplicatesById) {
