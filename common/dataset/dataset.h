@@ -8,7 +8,8 @@
 // costs the non-goal state, two actions and two floats.
 //
 // File layout, schema version 1 (every dataset chunked along time, shuffle + deflate + Fletcher32
-// per chunk, little-endian IEEE/standard types; h5py or h5dump read it without pianola):
+// per chunk, little-endian IEEE/standard types, HDF5 1.8 file format so that any HDF5 from 1.8 on
+// reads it and object headers carry checksums; h5py or h5dump read it without pianola):
 //   / attributes      format "pianola-rp1m++", schema_version u32, pianola_version (the build that
 //                     wrote the file), job_id, hand, expert_job_id, expert_sha256 (strings),
 //                     control_dt f64, state_dim u32, action_dim u32, expert_version u64,
