@@ -7,6 +7,8 @@
 #include "actors/commands/commands.h"
 #include "cli/bench_command.h"
 #include "collector/commands/commands.h"
+#include "common/dataset/commands.h"
+#include "common/dataset/record_command.h"
 #include "common/process.h"
 #include "common/tools/commands.h"
 #include "deploy/fleet/commands.h"
@@ -21,6 +23,7 @@ std::vector<pianola::Command> all_commands() {
       pianola::eval_command(),   pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
       pianola::cancel_command(), pianola::retry_command(),     pianola::agent_command(),  pianola::monitor_command(),
       pianola::plot_command(),   pianola::collector_command(),
+      pianola::dataset_command({pianola::dataset_record_subcommand()}),
   };
 }
 
