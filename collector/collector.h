@@ -16,10 +16,10 @@ namespace pianola::collector {
 
 struct CollectorOptions {
   std::string job_id;
-  std::string collector_id;   // unique per collector; seeds its random stream with the job's seed
-  int eval_every = 5;         // every Nth episode evaluates the student's mean action (EpisodeStats)
-  int64_t max_episodes = 0;   // stop after this many (0: until shutdown)
-  double job_wait_s = 60;     // give up if the job's JobSpec does not appear within this time
+  std::string collector_id;  // unique per collector; seeds its random stream with the job's seed
+  int eval_every = 5;        // every Nth episode evaluates the student's mean action (EpisodeStats)
+  int64_t max_episodes = 0;  // stop after this many (0: until shutdown)
+  double job_wait_s = 60;    // give up if the job's JobSpec does not appear within this time
 };
 
 // Runs until shutdown, max_episodes or an error (no expert, an expert below the floor, a job

@@ -40,9 +40,9 @@ Status DaggerSink::open(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
 Status DaggerSink::load_expert(Bus& bus, const JobSpec& spec) {
   const std::string& job = settings_.expert_job;
   CheckpointManifest manifest;
-  auto bytes = pull_checkpoint(
-      bus, job, std::nullopt,
-      std::chrono::milliseconds(static_cast<int64_t>(1000 * settings_.expert_wait_s)), &manifest);
+  auto bytes =
+      pull_checkpoint(bus, job, std::nullopt,
+                      std::chrono::milliseconds(static_cast<int64_t>(1000 * settings_.expert_wait_s)), &manifest);
   if (!bytes.ok())
     return bytes.status().with_context("the expert of dagger job '" + spec.job_id + "' (specialist '" + job +
                                        "'): is its learner or a checkpoint store (`pianola ckpt serve`) running?");

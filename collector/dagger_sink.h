@@ -41,7 +41,7 @@ struct ExpertInfo {
   std::string job_id;
   uint64_t version = 0;
   std::string sha256;
-  float f1 = 0;             // the collector's own evaluation on the clip
+  float f1 = 0;  // the collector's own evaluation on the clip
   double episode_return = 0;
 };
 
@@ -85,7 +85,7 @@ class DaggerSink final : public actor::EpisodeSink {
   double return_sum_ = 0, f1_sum_ = 0;  // the episode's so far
 
   actor::EpisodeStart episode_;
-  LabelledSteps chunk_;               // the chunk being filled
+  LabelledSteps chunk_;                    // the chunk being filled
   std::vector<LabelledSteps> trajectory_;  // the episode's chunks so far (kept for resending)
   struct Unacked {
     std::string id;

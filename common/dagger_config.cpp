@@ -18,6 +18,7 @@ const config::Table<DaggerConfig>& table() {
           config::double_field<C>("dagger.min_expert_f1", &C::min_expert_f1, closed(0, 1)),
           config::bool_field<C>("dagger.require_recorder", &C::require_recorder),
           config::double_field<C>("dagger.resend_s", &C::resend_s, closed(0.1, 86400)),
+          config::double_field<C>("dagger.target_f1_fraction", &C::target_f1_fraction, closed(0, 2)),
           config::double_field<C>("dagger.target_return_fraction", &C::target_return_fraction, closed(0, 10)),
           config::int_field<C>("dagger.warmup_trajectories", &C::warmup_trajectories, 1, 100000),
       });

@@ -24,7 +24,21 @@ void DaggerTracker::record(const LabelledSteps& c) {
   const bool first = s_.trajectories == s_.expert_trajectories + 1;
   s_.best_student_return = first ? c.episode_return : std::max(s_.best_student_return, c.episode_return);
   s_.best_student_f1 = std::max(s_.best_student_f1, c.f1);
-  if (s_.expert_trajectories > 0 && c.episode_return >= s_.target_return) s_.reached = true;
+  if (s_.expert_trajectories > 0 && c.episode_return >= s_.target_return) s_.reached_return = true;
+  update_reached_locked();
+}
+
+void DaggerTracker::record_eval(float f1) {
+  std::lock_guard lock(mu_);
+  s_.best_student_eval_f1 = std::max(s_.best_student_eval_f1, f1);
+  update_reached_locked();
+}
+
+void DaggerTracker::update_reached_locked() {
+  s_.target_f1 = config_.target_f1_fraction * s_.expert_f1;
+  const bool f1_ok =
+      config_.target_f1_fraction == 0 || (s_.expert_trajectories > 0 && s_.best_student_eval_f1 >= s_.target_f1);
+  s_.reached = s_.reached_return && f1_ok;
 }
 
 void DaggerTracker::acknowledge(const DatasetAck& ack) {
@@ -68,7 +82,8 @@ std::map<std::string, std::string> DaggerTracker::to_metadata() const {
           {"dagger_state.expert_return_sum", d(expert_return_sum_)},
           {"dagger_state.best_student_return", d(s_.best_student_return)},
           {"dagger_state.best_student_f1", d(s_.best_student_f1)},
-          {"dagger_state.expert_f1", d(s_.expert_f1)}};
+          {"dagger_state.expert_f1", d(s_.expert_f1)},
+          {"dagger_state.best_student_eval_f1", d(s_.best_student_eval_f1)}};
 }
 
 Status DaggerTracker::restore(const std::map<std::string, std::string>& metadata) {
@@ -81,13 +96,14 @@ Status DaggerTracker::restore(const std::map<std::string, std::string>& metadata
       return corrupt(std::string("checkpoint key ") + key + " = '" + it->second + "' is not a number");
     return Status::success();
   };
-  double trajectories = 0, expert = 0, sum = 0, best = 0, best_f1 = 0, expert_f1 = 0;
+  double trajectories = 0, expert = 0, sum = 0, best = 0, best_f1 = 0, best_eval_f1 = 0, expert_f1 = 0;
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.trajectories", trajectories));
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.expert_trajectories", expert));
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.expert_return_sum", sum));
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.best_student_return", best));
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.best_student_f1", best_f1));
   PIANOLA_RETURN_IF_ERROR(number("dagger_state.expert_f1", expert_f1));
+  PIANOLA_RETURN_IF_ERROR(number("dagger_state.best_student_eval_f1", best_eval_f1));
   if (trajectories < 0 || expert < 0 || expert > trajectories)
     return corrupt("checkpoint keys dagger_state.trajectories / expert_trajectories are inconsistent");
   std::lock_guard lock(mu_);
@@ -98,7 +114,10 @@ Status DaggerTracker::restore(const std::map<std::string, std::string>& metadata
   s_.target_return = config_.target_return_fraction * s_.expert_return;
   s_.best_student_return = best;
   s_.best_student_f1 = static_cast<float>(best_f1);
+  s_.best_student_eval_f1 = static_cast<float>(best_eval_f1);
   s_.expert_f1 = static_cast<float>(expert_f1);
+  s_.reached_return = trajectories > expert && expert > 0 && best >= s_.target_return;
+  update_reached_locked();
   return Status::success();
 }
 

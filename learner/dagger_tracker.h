@@ -1,7 +1,8 @@
 // The student learner's view of a DAgger job (learner.algorithm = bc on a dagger job): which
 // trajectories the collectors finished, what the expert and the student earned, when the student
 // is good enough (a student episode's return >= dagger.target_return_fraction x the mean return of
-// the expert's warm-up episodes), when the budget (dagger.max_trajectories) is spent, and which
+// the expert's warm-up episodes, and a student evaluation episode's F1 >= dagger.target_f1_fraction
+// x the expert's F1 as the collectors measured it), when the budget (dagger.max_trajectories) is spent, and which
 // trajectories a recorder has not yet acknowledged (the job succeeds only once it has them all,
 // with dagger.require_recorder). Thread-safe (one mutex): DDS callbacks record and acknowledge,
 // the training thread asks.
@@ -27,20 +28,25 @@ class DaggerTracker {
 
   // The last chunk of a trajectory (chunk.last): counted once per trajectory id.
   void record(const LabelledSteps& last_chunk);
+  // A student evaluation episode (the collectors' eval episodes: the student's mean action).
+  void record_eval(float f1);
   // A recorder's receipt.
   void acknowledge(const DatasetAck& ack);
 
   struct Snapshot {
-    uint64_t trajectories = 0;          // finished trajectories received (expert + student)
-    uint64_t expert_trajectories = 0;   // of which the expert acted (warm-up)
-    double expert_return = 0;           // mean return of those (0 before the first)
-    double target_return = 0;           // target_return_fraction x expert_return
-    double best_student_return = 0;     // best return of a student episode (0 before the first)
-    float best_student_f1 = 0;          // best F1 of a student episode
-    float expert_f1 = 0;                // the expert's F1 as its collectors measured it
-    bool reached = false;               // a student episode reached the target return
-    uint64_t unrecorded = 0;            // received and not acknowledged by a recorder
-    uint64_t recorded = 0;              // acknowledged by a recorder (the recorder's count)
+    uint64_t trajectories = 0;         // finished trajectories received (expert + student)
+    uint64_t expert_trajectories = 0;  // of which the expert acted (warm-up)
+    double expert_return = 0;          // mean return of those (0 before the first)
+    double target_return = 0;          // target_return_fraction x expert_return
+    double best_student_return = 0;    // best return of a student episode (0 before the first)
+    float best_student_f1 = 0;         // best F1 of a student exploration episode
+    float best_student_eval_f1 = 0;    // best F1 of a student evaluation episode
+    double target_f1 = 0;              // target_f1_fraction x expert_f1
+    float expert_f1 = 0;               // the expert's F1 as its collectors measured it
+    bool reached_return = false;       // a student episode reached the target return
+    bool reached = false;              // and the F1 target (when on): the job's success
+    uint64_t unrecorded = 0;           // received and not acknowledged by a recorder
+    uint64_t recorded = 0;             // acknowledged by a recorder (the recorder's count)
   };
   Snapshot snapshot() const;
   // A student episode reached the target return.
@@ -65,6 +71,7 @@ class DaggerTracker {
   std::set<std::string> seen_, unacked_, acked_;
   Snapshot s_;
   double expert_return_sum_ = 0;
+  void update_reached_locked();
 };
 
 }  // namespace pianola::learner

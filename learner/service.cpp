@@ -89,7 +89,7 @@ class LearnerService {
   std::string dagger_progress() const;
   // Counters.
   uint64_t env_steps() const { return env_steps_base_ + static_cast<uint64_t>(replay_->total_added()); }
-  uint64_t dropped() const { return dropped_.load() + transitions_sub_.dropped(); }
+  uint64_t dropped() const { return dropped_.load() + transitions_sub_.dropped() + labelled_sub_.dropped(); }
 
   Bus& bus_;
   const LearnerOptions& o_;
@@ -314,7 +314,12 @@ Status LearnerService::subscribe() {
   SubscribeOptions<EpisodeStats> e_opts;
   e_opts.want = [this](const EpisodeStats& e) { return e.job_id == o_.job_id; };
   auto e_sub = bus_.subscribe<EpisodeStats>(
-      topics::kEpisodes, [this](const EpisodeStats& e) { eval_.record(e); }, e_opts);
+      topics::kEpisodes,
+      [this](const EpisodeStats& e) {
+        eval_.record(e);
+        if (dagger_ && e.mode == EpisodeMode::kEval) dagger_->record_eval(e.f1);
+      },
+      e_opts);
   if (!e_sub.ok()) return e_sub.status();
   episodes_sub_ = std::move(e_sub).value();
   return Status::success();
@@ -495,11 +500,13 @@ void LearnerService::tick(uint64_t env_steps) {
 std::string LearnerService::dagger_progress() const {
   if (!dagger_) return "";
   const DaggerTracker::Snapshot d = dagger_->snapshot();
-  char line[200];
+  char line[320];
   std::snprintf(line, sizeof line,
-                ", trajectories %llu (%llu expert), student return %.1f / target %.1f, expert F1 %.3f, %llu unrecorded",
+                ", trajectories %llu (%llu expert), student return %.1f / target %.1f, student eval F1 %.3f / target "
+                "%.3f (expert %.3f), %llu unrecorded",
                 static_cast<unsigned long long>(d.trajectories), static_cast<unsigned long long>(d.expert_trajectories),
-                d.best_student_return, d.target_return, d.expert_f1, static_cast<unsigned long long>(d.unrecorded));
+                d.best_student_return, d.target_return, d.best_student_eval_f1, d.target_f1, d.expert_f1,
+                static_cast<unsigned long long>(d.unrecorded));
   return line;
 }
 
@@ -696,6 +703,8 @@ void LearnerService::fill_dagger_report() {
   report_.target_return = d.target_return;
   report_.best_student_return = d.best_student_return;
   report_.best_student_f1 = d.best_student_f1;
+  report_.best_student_eval_f1 = d.best_student_eval_f1;
+  report_.target_f1_dagger = d.target_f1;
   report_.expert_f1 = d.expert_f1;
 }
 

@@ -79,7 +79,8 @@ struct LearnerReport {
   bool dagger = false;
   uint64_t trajectories = 0, expert_trajectories = 0, recorded = 0, unrecorded = 0;
   double expert_return = 0, target_return = 0, best_student_return = 0;
-  float best_student_f1 = 0, expert_f1 = 0;
+  float best_student_f1 = 0, best_student_eval_f1 = 0, expert_f1 = 0;
+  double target_f1_dagger = 0;  // the student's evaluation F1 target (dagger.target_f1_fraction x expert F1)
 };
 
 // What a finished run amounts to: "succeeded" (target reached), "below_target" (a budget spent

@@ -68,6 +68,7 @@ pianola_test(common_checkpoint_test 64 common/checkpoint_test.cpp)
 
 # learner/: DroQ, replay, rate limiting, the Eigen policy against libtorch's, every registry algorithm.
 pianola_test(learner_unit_test 0 learner/rate_limiter_test.cpp learner/replay_test.cpp learner/droq_test.cpp
+             learner/dagger_tracker_test.cpp
              learner/policy_match_test.cpp learner/registry_test.cpp learner/telemetry_test.cpp learner/blas_info_test.cpp
              LIBS pianola_learner pianola_policy)
 # DroQ's target, losses and Polyak rule on hand-computed tensors (includes libtorch: its flags).
@@ -107,3 +108,8 @@ add_test(NAME layout_floors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/floo
 add_test(NAME layout_floors_catches COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/floors_catches.sh)
 add_test(NAME layout_links_catches
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layout/links_catches.sh ${PROJECT_SOURCE_DIR}/cmake/floors.cmake)
+
+# collector/: DAgger end to end with real processes (expert served over DDS, student learner,
+# collectors, the recorder; SIGKILL of each), exact relabelling, experts refused.
+pianola_test(collector_dagger_test 75 SERIAL TIMEOUT 600 collector/dagger_test.cpp
+             LIBS pianola_dataset pianola_music pianola_policy pianola_checkpoint)

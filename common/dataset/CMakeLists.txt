@@ -21,4 +21,4 @@ target_link_libraries(pianola_dataset_bench PRIVATE pianola_cli pianola_dataset 
 # pianola_dataset_recorder: the recorder process (recorder.h: collectors' LabelledSteps -> shards,
 # acknowledged over DDS) and its `pianola dataset record` verb.
 add_library(pianola_dataset_recorder STATIC recorder.cpp record_command.cpp)
-target_link_libraries(pianola_dataset_recorder PUBLIC pianola_cli pianola_dds PRIVATE pianola_dataset pianola_warnings)
+target_link_libraries(pianola_dataset_recorder PUBLIC pianola_cli pianola_dds PRIVATE pianola_dataset pianola_checkpoint pianola_warnings)

@@ -4,9 +4,9 @@
 #include <cstdio>
 
 #include "common/cli/args.h"
+#include "common/cli/job_args.h"
 #include "common/dataset/recorder.h"
 #include "common/json.h"
-#include "common/process.h"
 
 namespace pianola {
 namespace {

@@ -9,6 +9,7 @@
 #include <set>
 #include <vector>
 
+#include "common/checkpoint/archive.h"
 #include "common/dataset/dataset.h"
 #include "common/dds/topics.h"
 #include "common/log.h"
@@ -37,13 +38,13 @@ struct Partial {
 
 // One dagger job's recording state.
 struct JobState {
-  std::optional<JobSpec> spec;               // from pianola/jobs
-  std::map<std::string, Partial> partial;    // by trajectory id
-  std::vector<Trajectory> complete;          // assembled, waiting for the disk
-  LabelledSteps expert;                      // the newest last chunk: its expert fields
-  Clock::time_point first_complete;          // when the oldest of `complete` was assembled
-  std::set<std::string> recorded, pending;   // on disk; assembled and not yet on disk
-  std::vector<std::string> reacks;           // duplicates to acknowledge again
+  std::optional<JobSpec> spec;              // from pianola/jobs
+  std::map<std::string, Partial> partial;   // by trajectory id
+  std::vector<Trajectory> complete;         // assembled, waiting for the disk
+  LabelledSteps expert;                     // the newest last chunk: its expert fields
+  Clock::time_point first_complete;         // when the oldest of `complete` was assembled
+  std::set<std::string> recorded, pending;  // on disk; assembled and not yet on disk
+  std::vector<std::string> reacks;          // duplicates to acknowledge again
   uint64_t recorded_steps = 0;
   uint64_t shards = 0;
 };
@@ -88,8 +89,7 @@ Result<RecorderReport> Recorder::run() {
   PIANOLA_RETURN_IF_ERROR(scan_existing());
   PIANOLA_RETURN_IF_ERROR(open_endpoints());
   log_line(LogLevel::kInfo, who_,
-           "recording dagger trajectories to " + o_.dir + " (" + std::to_string(report_.existing) +
-               " already there)");
+           "recording dagger trajectories to " + o_.dir + " (" + std::to_string(report_.existing) + " already there)");
   while (!shutdown_.requested() && !done()) {
     {
       std::unique_lock lock(mu_);
@@ -143,8 +143,7 @@ Status Recorder::open_endpoints() {
       topics::kJobs, [this](const JobSpec& j) { on_job(j); }, j_opts);
   if (!jobs.ok()) return jobs.status();
   jobs_sub_ = std::move(jobs).value();
-  auto steps = bus_.subscribe<LabelledSteps>(topics::kLabelledSteps,
-                                             [this](const LabelledSteps& c) { on_chunk(c); });
+  auto steps = bus_.subscribe<LabelledSteps>(topics::kLabelledSteps, [this](const LabelledSteps& c) { on_chunk(c); });
   if (!steps.ok()) return steps.status();
   steps_sub_ = std::move(steps).value();
   return Status::success();
@@ -226,8 +225,8 @@ void Recorder::flush(bool all) {
                      now - job.first_complete >= std::chrono::duration<double>(o_.flush_s);
     if (!due) continue;
     if (const Status st = write_job(job_id, job); !st.ok())
-      log_line(LogLevel::kWarn, who_, "shard of " + job_id + " not written (retrying at the next flush): " +
-                                          st.message());
+      log_line(LogLevel::kWarn, who_,
+               "shard of " + job_id + " not written (retrying at the next flush): " + st.message());
   }
 }
 
@@ -262,9 +261,9 @@ Status Recorder::write_job(const std::string& job_id, JobState& job) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return invalid_argument("cannot create " + dir + ": " + ec.message());
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(
-                      std::chrono::system_clock::now().time_since_epoch())
-                      .count();
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count();
   const std::string path = dir + "/shard-" + std::to_string(ms) + "-" + path_component(o_.recorder_id) + "-" +
                            std::to_string(job.shards) + ".h5";
   PIANOLA_RETURN_IF_ERROR(write_shard(path, info, job.complete));

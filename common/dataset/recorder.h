@@ -28,22 +28,22 @@
 namespace pianola::dataset {
 
 struct RecorderOptions {
-  std::string dir;                // shards go to dir/<job_id>/
-  std::string recorder_id;        // e.g. "recorder@host:pid"
-  double flush_s = 2.0;           // complete trajectories wait at most this long for the disk
-  int flush_trajectories = 16;    // or until this many of one job are complete
-  double abandon_s = 600;         // a partial trajectory with no chunk for this long is dropped
-  int64_t max_trajectories = 0;   // stop after recording this many (0: until shutdown; for tests)
+  std::string dir;               // shards go to dir/<job_id>/
+  std::string recorder_id;       // e.g. "recorder@host:pid"
+  double flush_s = 2.0;          // complete trajectories wait at most this long for the disk
+  int flush_trajectories = 16;   // or until this many of one job are complete
+  double abandon_s = 600;        // a partial trajectory with no chunk for this long is dropped
+  int64_t max_trajectories = 0;  // stop after recording this many (0: until shutdown; for tests)
 };
 
 struct RecorderReport {
   uint64_t trajectories = 0;  // written by this run
   uint64_t steps = 0;
-  uint64_t shards = 0;        // files written
-  uint64_t duplicates = 0;    // complete trajectories already on disk (acknowledged again)
-  uint64_t refused = 0;       // chunks that did not fit their job
-  uint64_t abandoned = 0;     // partial trajectories dropped
-  uint64_t existing = 0;      // trajectories found in DIR at start
+  uint64_t shards = 0;      // files written
+  uint64_t duplicates = 0;  // complete trajectories already on disk (acknowledged again)
+  uint64_t refused = 0;     // chunks that did not fit their job
+  uint64_t abandoned = 0;   // partial trajectories dropped
+  uint64_t existing = 0;    // trajectories found in DIR at start
 };
 
 // Runs until shutdown (or max_trajectories), then flushes. Fails only when DIR cannot be used at

@@ -71,7 +71,8 @@ class Subscription {
       : raw_(std::move(raw)), stats_(std::move(stats)) {}
 
   const SubscriptionStats& stats() const { return *stats_; }
-  uint64_t dropped() const { return stats_->invalid.load() + stats_->rejected.load(); }
+  // Samples refused (invalid or rejected); 0 for an empty Subscription.
+  uint64_t dropped() const { return stats_ ? stats_->invalid.load() + stats_->rejected.load() : 0; }
   int matched_writers() const { return raw_ ? raw_->matched_writers() : 0; }
   bool wait_for_writers(int n, std::chrono::milliseconds timeout) const;
   explicit operator bool() const { return raw_ != nullptr; }

@@ -171,8 +171,8 @@ Invalid check_range(const char* field, std::span<const float> v, float lo, float
 Invalid check_labelled_columns(const LabelledSteps& s) {
   const size_t n = s.num_steps;
   if (s.states.size() % (n + 1) != 0)
-    return "states has " + std::to_string(s.states.size()) + " values, not a multiple of num_steps + 1 = " +
-           std::to_string(n + 1);
+    return "states has " + std::to_string(s.states.size()) +
+           " values, not a multiple of num_steps + 1 = " + std::to_string(n + 1);
   if (auto e = check_dim("state", s.states.size() / (n + 1), kMaxStateDim)) return e;
   if (s.expert_actions.size() % n != 0)
     return "expert_actions has " + std::to_string(s.expert_actions.size()) + " values, not a multiple of num_steps";

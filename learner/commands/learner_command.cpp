@@ -64,13 +64,15 @@ void print_report(const std::string& job, const learner::LearnerReport& r, bool 
       static_cast<long long>(r.replay_restored), static_cast<unsigned long long>(r.dropped), r.last_eval_f1,
       r.best_eval_f1, r.last_return, r.idle_fraction, r.reached_target ? "true" : "false", stopped ? "true" : "false");
   if (r.dagger)  // one more line: the collection's account
-    std::printf("{\"job\":%s,\"dagger\":{\"trajectories\":%llu,\"expert_trajectories\":%llu,\"recorded\":%llu,"
-                "\"unrecorded\":%llu,\"expert_f1\":%.4f,\"expert_return\":%.3f,\"target_return\":%.3f,"
-                "\"best_student_return\":%.3f,\"best_student_f1\":%.4f}}\n",
-                json_quote(job).c_str(), static_cast<unsigned long long>(r.trajectories),
-                static_cast<unsigned long long>(r.expert_trajectories), static_cast<unsigned long long>(r.recorded),
-                static_cast<unsigned long long>(r.unrecorded), r.expert_f1, r.expert_return, r.target_return,
-                r.best_student_return, r.best_student_f1);
+    std::printf(
+        "{\"job\":%s,\"dagger\":{\"trajectories\":%llu,\"expert_trajectories\":%llu,\"recorded\":%llu,"
+        "\"unrecorded\":%llu,\"expert_f1\":%.4f,\"expert_return\":%.3f,\"target_return\":%.3f,"
+        "\"best_student_return\":%.3f,\"best_student_f1\":%.4f,\"best_student_eval_f1\":%.4f,\"target_eval_f1\":%.4f}}"
+        "\n",
+        json_quote(job).c_str(), static_cast<unsigned long long>(r.trajectories),
+        static_cast<unsigned long long>(r.expert_trajectories), static_cast<unsigned long long>(r.recorded),
+        static_cast<unsigned long long>(r.unrecorded), r.expert_f1, r.expert_return, r.target_return,
+        r.best_student_return, r.best_student_f1, r.best_student_eval_f1, r.target_f1_dagger);
   std::fflush(stdout);
 }
 
