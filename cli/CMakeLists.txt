@@ -5,6 +5,7 @@ add_executable(pianola main.cpp bench_command.cpp)
 target_compile_definitions(pianola PRIVATE PIANOLA_VERSION="${PROJECT_VERSION}")
 target_link_libraries(pianola PRIVATE pianola_common_tools pianola_common_bench pianola_dataset_tools pianola_dataset_bench
                       pianola_dataset_recorder pianola_actors_commands pianola_actors_bench pianola_collector_commands
+                      pianola_collector_bench
                       pianola_scheduler_commands pianola_scheduler_bench pianola_fleet pianola_fleet_bench pianola_warnings)
 install(TARGETS pianola RUNTIME DESTINATION bin)
 

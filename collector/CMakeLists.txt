@@ -5,3 +5,7 @@ target_link_libraries(pianola_collector PUBLIC pianola_common pianola_dds pianol
                       PRIVATE pianola_env pianola_rollout pianola_policy pianola_checkpoint pianola_music pianola_warnings)
 add_library(pianola_collector_commands STATIC commands/collector_command.cpp)
 target_link_libraries(pianola_collector_commands PUBLIC pianola_cli PRIVATE pianola_collector pianola_warnings)
+# pianola_collector_bench: pianola bench collector (collector vs plain actor steps/s).
+add_library(pianola_collector_bench STATIC bench/bench_collector.cpp)
+target_link_libraries(pianola_collector_bench PUBLIC pianola_cli PRIVATE pianola_collector pianola_actor pianola_env
+                      pianola_rollout pianola_policy pianola_music pianola_dds pianola_warnings)

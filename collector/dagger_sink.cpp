@@ -18,6 +18,23 @@ DaggerSink::~DaggerSink() = default;
 
 Status DaggerSink::open(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
                         std::shared_ptr<const music::NoteTrajectory> clip) {
+  PIANOLA_RETURN_IF_ERROR(configure(spec, env, std::move(clip)));
+  PIANOLA_RETURN_IF_ERROR(load_expert(bus, spec));
+  PIANOLA_RETURN_IF_ERROR(evaluate_expert(env));
+  return open_endpoints(bus);
+}
+
+Status DaggerSink::open_with_expert(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
+                                    std::shared_ptr<const music::NoteTrajectory> clip,
+                                    std::unique_ptr<policy::Policy> expert, const ExpertInfo& info) {
+  PIANOLA_RETURN_IF_ERROR(configure(spec, env, std::move(clip)));
+  expert_policy_ = std::move(expert);
+  expert_ = info;
+  return open_endpoints(bus);
+}
+
+Status DaggerSink::configure(const JobSpec& spec, env::PianoEnv& env,
+                             std::shared_ptr<const music::NoteTrajectory> clip) {
   spec_ = spec;
   env_ = &env;
   clip_ = std::move(clip);
@@ -27,12 +44,14 @@ Status DaggerSink::open(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
   if (!settings.ok()) return settings.status().with_context("dagger job '" + spec.job_id + "'");
   PIANOLA_RETURN_IF_ERROR(settings->require_expert().with_context("dagger job '" + spec.job_id + "'"));
   settings_ = std::move(settings).value();
-  PIANOLA_RETURN_IF_ERROR(load_expert(bus, spec));
-  PIANOLA_RETURN_IF_ERROR(evaluate_expert(env));
+  label_.resize(static_cast<size_t>(spec.action_dim));
+  return Status::success();
+}
+
+Status DaggerSink::open_endpoints(Bus& bus) {
   auto pub = bus.publisher<LabelledSteps>(topics::kLabelledSteps);
   if (!pub.ok()) return pub.status();
   pub_ = std::move(pub).value();
-  label_.resize(static_cast<size_t>(spec.action_dim));
   return follow_acks(bus);
 }
 

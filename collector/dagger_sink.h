@@ -62,11 +62,19 @@ class DaggerSink final : public actor::EpisodeSink {
   int matched_readers() const override { return pub_.matched_readers(); }
   void poll() override;
 
+  // open() with the expert given instead of pulled and evaluated (benchmarks, tests): `info` is
+  // taken as the expert's identity and F1.
+  Status open_with_expert(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
+                          std::shared_ptr<const music::NoteTrajectory> clip, std::unique_ptr<policy::Policy> expert,
+                          const ExpertInfo& info);
+
   const ExpertInfo& expert() const { return expert_; }
   // Trajectories finished and not yet acknowledged by a recorder.
   size_t unacked() const;
 
  private:
+  Status configure(const JobSpec& spec, env::PianoEnv& env, std::shared_ptr<const music::NoteTrajectory> clip);
+  Status open_endpoints(Bus& bus);
   Status load_expert(Bus& bus, const JobSpec& spec);
   Status evaluate_expert(env::PianoEnv& env);
   Status follow_acks(Bus& bus);
