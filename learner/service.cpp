@@ -113,7 +113,8 @@ class LearnerService {
   std::atomic<uint64_t> dropped_{0};          // refused here (the subscription counts its own)
   LagMeter lag_;
   EvalTracker eval_;
-  std::unique_ptr<DaggerTracker> dagger_;  // dagger jobs only
+  std::unique_ptr<DaggerTracker> dagger_;                // dagger jobs only
+  std::map<std::string, std::string> announced_config_;  // the JobSpec's: o_.config (+ effective values, dagger)
   bool waiting_for_recorder_logged_ = false;
   LogRateLimiter drop_log_;
   std::mutex actors_mu_;
@@ -168,6 +169,7 @@ Status LearnerService::build_algorithm() {
   auto service = ServiceConfig::from_key_values(o_.config);
   if (!service.ok()) return service.status().with_context("job '" + o_.job_id + "'");
   service_ = std::move(service).value();
+  announced_config_ = o_.config;
   auto algorithm = make_algorithm(o_.config, JobDims{kGoalDim + o_.state_dim, o_.action_dim}, o_.seed);
   if (!algorithm.ok()) return algorithm.status();
   algorithm_ = std::move(algorithm).value();
@@ -180,6 +182,10 @@ Status LearnerService::build_algorithm() {
     return invalid_argument("dagger job '" + o_.job_id +
                             "' trains a student by behaviour cloning: set learner.algorithm = bc, not droq");
   dagger_ = std::make_unique<DaggerTracker>(*dagger_config);
+  // A dagger job's data records every setting it was collected with (the recorder writes the
+  // announced config into each shard): the algorithm's and the collection's effective values too.
+  for (const auto& kv : {algorithm_->effective_config(), dagger_config->to_key_values()})
+    for (const auto& [k, v] : kv) announced_config_.try_emplace(k, v);
   return Status::success();
 }
 
@@ -290,7 +296,7 @@ Status LearnerService::announce_job() {
   spec.song_spec = o_.song;
   spec.clip_spec = clip_;
   spec.seed = o_.seed;
-  spec.config = format_key_values(o_.config);
+  spec.config = format_key_values(announced_config_);
   spec.max_policy_lag = o_.max_policy_lag;
   spec.owner = o_.learner_id;
   spec.state_dim = static_cast<uint32_t>(o_.state_dim);

@@ -174,6 +174,10 @@ int learner_command_main(int argc, char** argv) {
     o.job_id = args->get_or("job", *args->get("expert-job") + ".dagger");
     (*config)["dagger.expert_job"] = *args->get("expert-job");
     config->try_emplace("learner.algorithm", "bc");
+    // The env's effective settings travel with the job, so that its dataset records them all.
+    auto env = env::EnvSettings::from_key_values(*config);
+    if (!env.ok()) return fail(env.status());
+    for (const auto& [k, v] : env->to_key_values()) config->try_emplace(k, v);
   }
   o.learner_id = process_id("learner");
   o.seed = static_cast<uint64_t>(*seed);

@@ -190,6 +190,11 @@ TEST(Dagger, CollectsRelabelsRecordsAndSucceeds) {
   for (const auto& s : *shards) {
     EXPECT_EQ(s.info.job_id, expert + ".dagger");
     EXPECT_EQ(s.info.expert_job_id, expert);
+    // Every setting it was collected with: the student's, the collection's and the env's.
+    std::set<std::string> keys;
+    for (const auto& [k, v] : s.info.config) keys.insert(k);
+    for (const char* k : {"bc.hidden", "bc.updates_per_step", "dagger.target_f1_fraction", "task.reward", "scene.hand"})
+      EXPECT_TRUE(keys.contains(k)) << k << " missing from " << s.path;
     for (const auto& t : s.trajectories) (t.expert_acted ? expert_runs : student_runs)++;
   }
   EXPECT_GE(expert_runs, 5u);  // the warm-up: dagger.warmup_trajectories whole expert episodes
