@@ -536,6 +536,18 @@ void LearnerService::publish_telemetry(uint64_t env_steps, Clock::time_point now
   t.updates_per_insert = static_cast<float>(achieved_ratio());
   t.target_updates_per_insert = static_cast<float>(needs_.updates_per_step);
   t.held = held();
+  if (dagger_) {
+    const DaggerTracker::Snapshot d = dagger_->snapshot();
+    t.dagger = true;
+    t.trajectories = d.trajectories;
+    t.expert_trajectories = d.expert_trajectories;
+    t.trajectories_recorded = d.recorded;
+    t.student_return = static_cast<float>(d.best_student_return);
+    t.target_return = static_cast<float>(d.target_return);
+    t.student_eval_f1 = d.best_student_eval_f1;
+    t.target_eval_f1 = static_cast<float>(d.target_f1);
+    t.expert_f1 = d.expert_f1;
+  }
   (void)telemetry_pub_.write(t);
   report_progress(env_steps);
   blocked0_ = blocked;

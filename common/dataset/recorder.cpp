@@ -60,6 +60,7 @@ class Recorder {
 
  private:
   Status scan_existing();
+  void remove_stale_temporaries();
   Status open_endpoints();
   void on_chunk(const LabelledSteps& c);
   void on_job(const JobSpec& j);
@@ -107,6 +108,20 @@ bool Recorder::done() const {
   return o_.max_trajectories > 0 && static_cast<int64_t>(report_.trajectories) >= o_.max_trajectories;
 }
 
+// A shard write killed before its rename leaves its hidden temporary (".NAME.XXXXXX.tmp"); readers
+// skip them, and this recorder, the directory's only writer, removes them at start.
+void Recorder::remove_stale_temporaries() {
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(o_.dir, ec);
+       !ec && it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (!it->is_regular_file(ec) || name.size() < 5 || name[0] != '.' || !name.ends_with(".tmp")) continue;
+    std::error_code rm;
+    if (std::filesystem::remove(it->path(), rm))
+      log_line(LogLevel::kInfo, who_, "removed the temporary of an interrupted write: " + it->path().string());
+  }
+}
+
 // The ids already in DIR, per job: never written again. Unreadable shards are named and skipped.
 Status Recorder::scan_existing() {
   std::error_code ec;
@@ -114,6 +129,7 @@ Status Recorder::scan_existing() {
   if (ec || !std::filesystem::is_directory(o_.dir))
     return invalid_argument("dataset directory " + o_.dir + " cannot be created or is not a directory" +
                             (ec ? ": " + ec.message() : ""));
+  remove_stale_temporaries();
   auto files = list_shards(o_.dir);
   if (!files.ok()) return files.status();
   for (const std::string& f : *files) {

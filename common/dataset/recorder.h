@@ -10,6 +10,8 @@
 //   JobSpec (pianola/jobs, announced by the student's learner) and the chunks' expert fields.
 // - Nothing recorded twice: at start the recorder reads the trajectory ids of every shard already
 //   in DIR; a trajectory sent again (a collector that missed the ack) is acknowledged, not written.
+//   One recorder per DIR (it is the directory's only writer: at start it also removes the hidden
+//   temporaries of writes a kill interrupted); several recorders need several directories.
 // - A flush writes what is complete every `flush_s` (or at `flush_trajectories` per job); on
 //   shutdown it flushes before returning. Partial trajectories of collectors that died mid-episode
 //   are dropped after `abandon_s`.

@@ -209,6 +209,16 @@ std::string MonitorModel::render(const MonitorView& view, double now) {
                   j.eval_f1.empty() ? "-" : fmt("%.3f", j.eval_f1.back()).c_str(), f1_series.c_str(),
                   sparkline(j.returns).c_str());
     out += line;
+    if (l.dagger) {  // a DAgger job: its collection under the row
+      std::snprintf(line, sizeof line,
+                    "  collection: %llu trajectories (%llu expert), %llu recorded; student return %.1f / target %.1f, "
+                    "student eval F1 %.3f / target %.3f (expert %.3f)\n",
+                    static_cast<unsigned long long>(l.trajectories),
+                    static_cast<unsigned long long>(l.expert_trajectories),
+                    static_cast<unsigned long long>(l.trajectories_recorded), l.student_return, l.target_return,
+                    l.student_eval_f1, l.target_eval_f1, l.expert_f1);
+      out += line;
+    }
   }
   if (ids.empty()) out += "(no job heard from yet)\n";
   // Actors (of the focused job, or all) and nodes.

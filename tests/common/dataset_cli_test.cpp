@@ -83,9 +83,12 @@ TEST(Cli, InspectOfATruncatedFileFailsNamingIt) {
 
 TEST(Cli, UsageErrorsListWhatIsKnown) {
   const std::string dir = testing::temp_dir("dataset-cli");
-  CliRun r = pianola_dataset({"record", dir}, dir);
+  CliRun r = pianola_dataset({"frobnicate", dir}, dir);
   EXPECT_EQ(r.rc, 2);
-  EXPECT_TRUE(contains(r.err, "unknown verb 'record'; the verbs are: inspect, export")) << r.err;
+  EXPECT_TRUE(contains(r.err, "unknown verb 'frobnicate'; the verbs are: inspect, export, record")) << r.err;
+  r = pianola_dataset({"record"}, dir);  // the recorder's verb, added at the front door
+  EXPECT_EQ(r.rc, 2);
+  EXPECT_TRUE(contains(r.err, "give one directory to record into")) << r.err;
   r = pianola_dataset({"export", dir, "--out", dir + "/x.h5", "--obs-layout", "keys"}, dir);
   EXPECT_EQ(r.rc, 2);
   EXPECT_TRUE(contains(r.err, "--obs-layout 'keys' is not known")) << r.err;

@@ -87,6 +87,20 @@ class SampleFactory {
     t.values.resize(n, 0.125f);
   }
   void make_valid(PolicyWeights& w) { w.version = 1 + w.version % 1000; }
+  // Whole rows: a 1..4-step chunk of 3-float states and 2-float actions (values in [0, 1] fit every
+  // range: actions [-1, 1], F1 [0, 1]); the last chunk's totals add up.
+  void make_valid(LabelledSteps& c) {
+    c.num_steps = 1 + c.num_steps % 4;
+    c.first_step %= 1000;
+    const size_t n = c.num_steps;
+    c.states.resize((n + 1) * 3, 0.5f);
+    c.expert_actions.resize(n * 2, 0.25f);
+    c.actions.resize(n * 2, -0.75f);
+    c.rewards.resize(n, 1.5f);
+    c.step_f1.resize(n, 0.5f);
+    c.total_steps = c.first_step + c.num_steps;
+    c.episode_return = static_cast<double>(c.total_steps) * 1.5;
+  }
   void make_valid(CheckpointManifest& m) {
     m.chunk_bytes = 1 << 20;
     m.num_chunks = static_cast<uint32_t>(m.chunk_sha256.size());

@@ -185,3 +185,60 @@ TEST(Args, FlagsDdsOptionsAndErrors) {
 
 }  // namespace
 }  // namespace pianola
+
+namespace pianola {
+namespace {
+
+LabelledSteps good_chunk() {
+  LabelledSteps c;
+  c.job_id = "j";
+  c.trajectory_id = "c/0";
+  c.num_steps = 2;
+  c.first_step = 10;
+  c.states.assign(3 * 4, 0.5f);  // 3 states of 4 floats
+  c.expert_actions.assign(2 * 3, 0.25f);
+  c.actions.assign(2 * 3, -1.0f);
+  c.rewards = {1.0f, 2.0f};
+  c.step_f1 = {0.0f, 1.0f};
+  c.last = true;
+  c.total_steps = 12;
+  c.episode_return = 30;
+  c.f1 = 0.5f;
+  c.expert_f1 = 0.9f;
+  return c;
+}
+
+TEST(Validate, LabelledStepsNeedWholeRowsInRangeAndConsistentTotals) {
+  EXPECT_FALSE(validate(good_chunk()).has_value());
+  const auto bad = [](auto mutate) {
+    LabelledSteps c = good_chunk();
+    mutate(c);
+    return validate(c).value_or("");
+  };
+  EXPECT_NE(bad([](auto& c) { c.num_steps = 0; }).find("chunk has 0 steps"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.num_steps = 65; }).find("expected 1..64"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.states.push_back(0); }).find("not a multiple of num_steps + 1"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.actions.pop_back(); }).find("actions has 5 values"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.rewards.pop_back(); }).find("rewards has 1 values"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.expert_actions[4] = 1.5f; }).find("expert_actions[4]"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.actions[0] = std::nanf(""); }).find("actions[0]"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.step_f1[1] = 1.01f; }).find("step_f1[1]"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.states[7] = INFINITY; }).find("states[7] is not finite"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.total_steps = 13; }).find("total_steps is 13"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.f1 = -0.1f; }).find("f1 is outside"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.trajectory_id.clear(); }).find("trajectory_id is empty"), std::string::npos);
+  EXPECT_NE(bad([](auto& c) { c.first_step = 1u << 30; }).find("past any song"), std::string::npos);
+  // A chunk that is not the last carries no totals to check.
+  EXPECT_FALSE(bad([](auto& c) {
+                 c.last = false;
+                 c.total_steps = 0;
+                 c.f1 = 7;
+               }).size());
+  DatasetAck ack;
+  ack.job_id = "j";
+  ack.trajectory_ids = {"a", ""};
+  EXPECT_EQ(validate(ack).value_or(""), "trajectory_ids[1] is empty");
+}
+
+}  // namespace
+}  // namespace pianola

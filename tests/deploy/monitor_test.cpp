@@ -74,3 +74,36 @@ TEST(MonitorModel, AggregatesJobsActorsAndNodesAndForgetsTheSilent) {
 
 }  // namespace
 }  // namespace pianola
+
+namespace pianola {
+namespace {
+
+TEST(MonitorModel, ADaggerJobShowsItsCollectionUnderItsRow) {
+  MonitorModel m;
+  LearnerTelemetry l;
+  l.job_id = "q1-0.dagger";
+  l.dagger = true;
+  l.trajectories = 26;
+  l.expert_trajectories = 6;
+  l.trajectories_recorded = 25;
+  l.student_return = 604.8f;
+  l.target_return = 541.8f;
+  l.student_eval_f1 = 0.685f;
+  l.target_eval_f1 = 0.663f;
+  l.expert_f1 = 0.737f;
+  m.on(l, 1000);
+  LearnerTelemetry specialist;
+  specialist.job_id = "q1-0";
+  m.on(specialist, 1000);
+  const std::string screen = m.render(MonitorView{}, 1001);
+  EXPECT_NE(screen.find("collection: 26 trajectories (6 expert), 25 recorded; student return 604.8 / target 541.8, "
+                        "student eval F1 0.685 / target 0.663 (expert 0.737)"),
+            std::string::npos)
+      << screen;
+  EXPECT_EQ(screen.find("collection:"), screen.rfind("collection:")) << "only the dagger job has one: " << screen;
+  const std::string j = m.json(1001);
+  EXPECT_NE(j.find("\"trajectories_recorded\":25"), std::string::npos) << j;
+}
+
+}  // namespace
+}  // namespace pianola
