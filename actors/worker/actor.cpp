@@ -350,13 +350,13 @@ bool Actor::play_episode() {
   const uint64_t episode = episodes_++;
   const bool eval = o_.eval_only || (o_.eval_every > 0 && (episode + 1) % static_cast<uint64_t>(o_.eval_every) == 0);
   const auto t0 = Clock::now();
+  take_fresh();  // an evaluation episode scores one weights version: the newest at its start
   const uint64_t start_version = version_;
   rollout::EpisodeOptions eo;
   eo.seed = episode_seed(spec_.seed, spec_.job_id, o_.actor_id, episode);
   eo.stop = [this] { return stopping(); };
   eo.on_step = [&](const rollout::StepView& step) { on_step(step, episode, eval); };
   if (o_.sink && !eval) {
-    take_fresh();
     warmup_episode_ = o_.sink->warming_up(policy_learner_steps_);
     o_.sink->begin_episode(EpisodeStart{episode, eo.seed, version_, warmup_episode_});
   }
@@ -380,9 +380,11 @@ bool Actor::play_episode() {
 // evaluation episodes, a policy sample otherwise.
 void Actor::choose_action(std::span<const float> obs, std::mt19937_64& rng, std::span<float> action, bool eval) {
   if (!eval) hold_for_credit();
-  if (o_.sink && !eval) {  // a sink's episode keeps its policy: warm-up or the student it began with
+  // Exploration switches to newer weights at the next step (fresher data); an evaluation episode,
+  // and a sink's episode (warm-up, or the student it began with), keep the weights they began with.
+  if (o_.sink && !eval) {
     if (warmup_episode_) return o_.sink->warmup_action(obs, rng, action);
-  } else {
+  } else if (!eval) {
     take_fresh();
   }
   if (!o_.sink && !eval && static_cast<int64_t>(policy_env_steps_) < warmup_) {

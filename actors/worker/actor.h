@@ -6,8 +6,9 @@
 // Per step it makes a compact Transition (the 165-float state, not the goal window) and sends them in
 // TransitionBatch samples of batch_steps consecutive steps, the rest of an episode at its end (about
 // 45 ms of play at 700 steps/s: the learner sees steps a little later, the links carry 32x fewer
-// samples); per episode an EpisodeStats; once a second an ActorTelemetry. It switches to newer weights at the next step
-// after they arrive. Until the learner has consumed the job's warm-up steps (weights.env_steps <
+// samples); per episode an EpisodeStats; once a second an ActorTelemetry. Exploring, it switches to
+// newer weights at the next step after they arrive; an evaluation episode plays the weights it began
+// with to its end, so that its F1 (EpisodeStats.policy_version) is one version's. Until the learner has consumed the job's warm-up steps (weights.env_steps <
 // droq.warmup_steps) exploration actions are uniform in [-1, 1]; after that they are sampled from
 // the policy; evaluation episodes use the policy's mean and publish no transitions. While no learner
 // reads the job's transitions (none matched) the actor waits between episodes.
