@@ -116,7 +116,9 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
 #define PIANOLA_FIELDS_QueueSubmission(F) \
   F(std::string, request_id)              \
   F(std::string, client)                  \
-  F(JobKind, kind) F(int32_t, priority) F(float, target_f1) F(uint64_t, step_budget) F(std::vector<Song>, songs)
+  F(JobKind, kind)                        \
+      F(int32_t, priority) F(float, target_f1) F(uint64_t, step_budget) F(std::vector<Song>, songs) F(bool, collect) \
+          F(std::string, config)
 #define PIANOLA_FIELDS_SongRejection(F) F(std::string, source) F(std::string, reason)
 #define PIANOLA_FIELDS_SubmissionReply(F) \
   F(std::string, request_id)              \
@@ -145,7 +147,7 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(uint32_t, succeeded)                                                                                            \
   F(uint32_t, failed) F(uint32_t, cancelled) F(uint32_t, workers) F(uint32_t, actors) F(uint64_t, requests_handled) \
       F(uint64_t, grants) F(uint64_t, expirations) F(uint64_t, refused) F(std::vector<JobFailure>, recent_failures) \
-          F(double, unix_s) F(uint32_t, below_target)
+          F(double, unix_s) F(uint32_t, below_target) F(uint32_t, skipped) F(uint32_t, collectors)
 #define PIANOLA_FIELDS_ActorTelemetry(F) \
   F(std::string, actor_id)               \
   F(std::string, job_id)                 \

@@ -27,9 +27,10 @@ constexpr const char* kLog = "scheduler";
 using Request = std::variant<PreparedSubmission, ControlRequest, LeaseRequest, Heartbeat, JobResult>;
 using Outgoing = std::variant<SubmissionReply, ControlReply, LeaseGrant, LeaseRevocation>;
 
-// An actor's assignment: which running job it feeds. Actors are stateless, so assignments live in
-// memory only; after a restart they are rebuilt from the actors' heartbeats.
+// An actor's (or collector's) assignment: which running job it feeds. They are stateless, so
+// assignments live in memory only; after a restart they are rebuilt from their heartbeats.
 struct ActorSlot {
+  WorkerRole role = WorkerRole::kActor;  // kActor (specialist jobs) or kCollector (dagger jobs)
   std::string job_id;
   std::string lease_id;
   double expires_unix_s = 0;
@@ -288,8 +289,8 @@ class Daemon {
     return true;
   }
 
-  // Lease expiry, then the actors: drop the silent ones, move those of jobs that stopped running,
-  // and even out the rest over the running jobs.
+  // Lease expiry, then the actors and collectors: drop the silent ones, move those of jobs that
+  // stopped running, and even out the rest over the running jobs.
   void sweep() {
     const double now = unix_now();
     auto n = store_->expire(now);
@@ -307,13 +308,20 @@ class Daemon {
     for (auto it = actors_.begin(); it != actors_.end();) {
       if (it->second.expires_unix_s < now) {
         log_line(LogLevel::kInfo, kLog,
-                 "actor " + it->first + " went silent; its slot on " + it->second.job_id + " is free");
+                 std::string(role_name(it->second.role)) + " " + it->first + " went silent; its slot on " +
+                     it->second.job_id + " is free");
         it = actors_.erase(it);
       } else {
         ++it;
       }
     }
-    auto running = running_jobs();
+    for (WorkerRole role : {WorkerRole::kActor, WorkerRole::kCollector}) rebalance(role, now);
+  }
+
+  // The workers of `role` (actors or collectors) of jobs that stopped running move to running jobs
+  // of the kind they feed, and the rest are evened out over those jobs.
+  void rebalance(WorkerRole role, double now) {
+    auto running = running_jobs(fed_kind(role));
     if (!running.ok()) {
       refuse("rebalancing: " + running.status().message());
       return;
@@ -321,34 +329,35 @@ class Daemon {
     const std::set<std::string> is_running(running->begin(), running->end());
     std::vector<std::string> orphans;
     for (const auto& [worker, slot] : actors_)
-      if (!is_running.count(slot.job_id)) orphans.push_back(worker);
+      if (slot.role == role && !is_running.count(slot.job_id)) orphans.push_back(worker);
     for (const auto& worker : orphans) {
       const std::string old = actors_[worker].job_id;
       actors_.erase(worker);
-      if (!assign_actor(worker, *running, "rebalance", now, old + " is no longer running"))
-        revoke(worker, "", old, "job " + old + " is no longer running and no other job needs actors");
+      if (!assign_actor(worker, role, *running, "rebalance", now, old + " is no longer running"))
+        revoke(worker, "", old, "job " + old + " is no longer running and no other job needs " + role_name(role) + "s");
     }
     if (running->size() < 2) return;
-    move_to_data_need(*running, now);
-    // Even out: move the newest actor of the fullest job to the emptiest until they differ by <= 1,
+    move_to_data_need(role, *running, now);
+    // Even out: move the newest worker of the fullest job to the emptiest until they differ by <= 1,
     // but never onto a saturated job nor off a starving one (that would undo move_to_data_need).
     for (int moves = 0; moves < static_cast<int>(actors_.size()); ++moves) {
-      auto by_job = actors_by_job(*running);
+      auto by_job = actors_by_job(role, *running);
       auto [lo, hi] = std::minmax_element(
           by_job.begin(), by_job.end(), [](const auto& a, const auto& b) { return a.second.size() < b.second.size(); });
       if (hi->second.size() <= lo->second.size() + 1) break;
       const auto lo_n = static_cast<uint32_t>(lo->second.size()), hi_n = static_cast<uint32_t>(hi->second.size());
       if (saturated(lo->first, std::max<uint32_t>(1, lo_n), now) || (lo_n > 0 && starving(hi->first, hi_n, now))) break;
-      send_actor_grant(newest_of(hi->second), lo->first, "rebalance", now);
+      send_actor_grant(newest_of(hi->second), role, lo->first, "rebalance", now);
     }
   }
 
-  // Running job -> its actors.
-  std::map<std::string, std::vector<std::string>> actors_by_job(const std::vector<std::string>& running) {
+  // Running job -> its workers of `role`.
+  std::map<std::string, std::vector<std::string>> actors_by_job(WorkerRole role,
+                                                                const std::vector<std::string>& running) {
     std::map<std::string, std::vector<std::string>> by_job;
     for (const auto& j : running) by_job[j];
     for (const auto& [worker, slot] : actors_)
-      if (by_job.count(slot.job_id)) by_job[slot.job_id].push_back(worker);
+      if (slot.role == role && by_job.count(slot.job_id)) by_job[slot.job_id].push_back(worker);
     return by_job;
   }
 
@@ -362,9 +371,10 @@ class Daemon {
   // Placement by the learners' credit: one actor a sweep moves from a saturated job with two or
   // more actors (they wait for its learner) to the most starving job, at most every 5 s so that
   // the learners' next credits show the effect before the next move.
-  void move_to_data_need(const std::vector<std::string>& running, double now) {
-    if (now - last_need_move_unix_s_ < 5.0) return;
-    auto by_job = actors_by_job(running);
+  void move_to_data_need(WorkerRole role, const std::vector<std::string>& running, double now) {
+    double& last_move = last_need_move_unix_s_[role == WorkerRole::kCollector ? 1 : 0];
+    if (now - last_move < 5.0) return;
+    auto by_job = actors_by_job(role, running);
     std::string from, to;
     float to_idle = -1;
     for (const auto& [job, workers] : by_job) {
@@ -378,29 +388,32 @@ class Daemon {
     }
     if (from.empty() || to.empty()) return;
     const std::string w = newest_of(by_job[from]);
-    log_line(LogLevel::kInfo, kLog, "actor " + w + " moves from " + from + " (saturated) to " + to + " (needs data)");
-    send_actor_grant(w, to, "rebalance", now);
-    last_need_move_unix_s_ = now;
+    log_line(
+        LogLevel::kInfo, kLog,
+        std::string(role_name(role)) + " " + w + " moves from " + from + " (saturated) to " + to + " (needs data)");
+    send_actor_grant(w, role, to, "rebalance", now);
+    last_move = now;
   }
 
-  // Specialist jobs under lease (the ones actors can feed), in submission order.
-  Result<std::vector<std::string>> running_jobs() {
+  // Jobs of `kind` under lease (specialists: the ones actors feed; dagger jobs: collectors'), in
+  // submission order.
+  Result<std::vector<std::string>> running_jobs(JobKind kind) {
     auto leased = store_->leased_jobs();
     if (!leased.ok()) return leased.status();
     std::vector<std::string> out;
     for (const auto& j : *leased)
-      if (j.kind == JobKind::kSpecialist) out.push_back(j.job_id);
+      if (j.kind == kind) out.push_back(j.job_id);
     return out;
   }
 
-  // Points `worker` at the job of `running` (running_jobs()) with the fewest actors (below the per-job
-  // cap). False when no job can take it.
-  bool assign_actor(const std::string& worker, const std::vector<std::string>& running, const std::string& request_id,
-                    double now, const std::string& why) {
+  // Points `worker` (of `role`) at the job of `running` (running_jobs() of the kind it feeds) with the
+  // fewest workers of its role (below the per-job cap). False when no job can take it.
+  bool assign_actor(const std::string& worker, WorkerRole role, const std::vector<std::string>& running,
+                    const std::string& request_id, double now, const std::string& why) {
     std::map<std::string, uint32_t> count;
     for (const auto& j : running) count[j] = 0;
     for (const auto& [w, slot] : actors_)
-      if (w != worker && count.count(slot.job_id)) ++count[slot.job_id];
+      if (w != worker && slot.role == role && count.count(slot.job_id)) ++count[slot.job_id];
     // Jobs that need data first (an actor placed on a saturated job would only wait), then the
     // fewest actors, then the hungrier learner; submission order breaks ties (older jobs first).
     std::string best;
@@ -417,14 +430,17 @@ class Daemon {
       if (better) best = j, best_saturated = sat, best_idle = idle;
     }
     if (best.empty()) return false;
-    if (!why.empty()) log_line(LogLevel::kInfo, kLog, "actor " + worker + " moves to " + best + " (" + why + ")");
-    send_actor_grant(worker, best, request_id, now);
+    if (!why.empty())
+      log_line(LogLevel::kInfo, kLog,
+               std::string(role_name(role)) + " " + worker + " moves to " + best + " (" + why + ")");
+    send_actor_grant(worker, role, best, request_id, now);
     return true;
   }
 
-  void send_actor_grant(const std::string& worker, const std::string& job_id, const std::string& request_id,
-                        double now) {
+  void send_actor_grant(const std::string& worker, WorkerRole role, const std::string& job_id,
+                        const std::string& request_id, double now) {
     ActorSlot& slot = actors_[worker];
+    slot.role = role;
     if (slot.job_id != job_id || slot.lease_id.empty()) {
       slot.job_id = job_id;
       slot.lease_id = "actor-" + std::to_string(++actor_leases_);
@@ -436,8 +452,8 @@ class Daemon {
     grant.worker_id = worker;
     grant.lease_id = slot.lease_id;
     grant.job_id = job_id;
-    grant.kind = JobKind::kSpecialist;
-    grant.role = WorkerRole::kActor;
+    grant.kind = fed_kind(role);
+    grant.role = role;
     grant.lease_timeout_s = options_.lease_s;
     if (auto job = store_->job(job_id); job.ok()) {
       grant.clip_spec = Clip{job->song_id, job->clip_index, job->clip_start_step, job->clip_num_steps};
@@ -489,13 +505,13 @@ class Daemon {
     staging_.push_back(Staging{p, {}});  // a copy: a batch that does not commit handles `p` again
   }
 
-  // The workers heard from; an actor's job is the scheduler's own assignment (its heartbeat may be
-  // a period behind a move).
+  // The workers heard from; an actor's (or collector's) job is the scheduler's own assignment (its
+  // heartbeat may be a period behind a move).
   std::vector<FleetMember> fleet() const {
     std::vector<FleetMember> out;
     for (const auto& [id, m] : members_) {
       out.push_back(m);
-      if (m.role != WorkerRole::kActor) continue;
+      if (!feeds_jobs(m.role)) continue;
       auto slot = actors_.find(id);
       out.back().job_ids.clear();
       if (slot != actors_.end()) out.back().job_ids.push_back(slot->second.job_id);
@@ -543,22 +559,34 @@ class Daemon {
     return m;
   }
 
+  // An actor or collector: a worker that already has a live slot gets the same assignment again
+  // (its earlier grant may have been lost); otherwise the running job of the kind it feeds
+  // (specialists for actors, dagger jobs for collectors) that needs it most.
+  void handle_feeder(const LeaseRequest& l) {
+    const JobKind kind = fed_kind(l.role);
+    if (!l.kinds.empty() && std::find(l.kinds.begin(), l.kinds.end(), kind) == l.kinds.end()) {
+      refuse(std::string(role_name(l.role)) + " " + l.worker_id + " asked for kinds it cannot feed (a " +
+             role_name(l.role) + " feeds " + kind_name(kind) + " jobs)");
+      return;
+    }
+    auto it = actors_.find(l.worker_id);
+    if (it != actors_.end() && it->second.role == l.role) {
+      send_actor_grant(l.worker_id, l.role, it->second.job_id, l.request_id, unix_now());
+      return;
+    }
+    if (it != actors_.end()) actors_.erase(it);  // the same id in another role: a new worker
+    auto running = running_jobs(kind);
+    if (!running.ok()) {
+      refuse("assigning " + std::string(role_name(l.role)) + " " + l.worker_id + ": " + running.status().message());
+      return;
+    }
+    assign_actor(l.worker_id, l.role, *running, l.request_id, unix_now(), "");
+  }
+
   void handle(const LeaseRequest& l) {
     seen(l.worker_id, l.role, l.host, unix_now());
-    if (l.role == WorkerRole::kActor) {
-      // An actor that already has a live slot gets the same assignment again (its earlier grant
-      // may have been lost); otherwise the running job that needs it most.
-      auto it = actors_.find(l.worker_id);
-      if (it != actors_.end()) {
-        send_actor_grant(l.worker_id, it->second.job_id, l.request_id, unix_now());
-        return;
-      }
-      auto running = running_jobs();
-      if (!running.ok()) {
-        refuse("assigning actor " + l.worker_id + ": " + running.status().message());
-        return;
-      }
-      assign_actor(l.worker_id, *running, l.request_id, unix_now(), "");
+    if (feeds_jobs(l.role)) {
+      handle_feeder(l);
       return;
     }
     for (uint32_t i = 0; i < l.slots; ++i) {
@@ -570,10 +598,11 @@ class Daemon {
       if (!g->has_value()) return;  // nothing runnable
       const JobRecord& job = **g;
       auto song = store_->song(job.queue_id, job.song_id);
-      if (!song.ok()) {
+      auto config = song.ok() ? grant_config(job) : Result<std::string>(song.status());
+      if (!config.ok()) {
         // The job cannot be described; give it back so that it is not held by nobody until expiry.
-        (void)store_->finish(job.lease_id, JobOutcome::kFailed, "scheduler: " + song.status().message());
-        refuse("grant of " + job.job_id + ": " + song.status().message());
+        (void)store_->finish(job.lease_id, JobOutcome::kFailed, "scheduler: " + config.status().message());
+        refuse("grant of " + job.job_id + ": " + config.status().message());
         continue;
       }
       LeaseGrant grant;
@@ -586,7 +615,7 @@ class Daemon {
       grant.song_spec = std::move(song).value();
       grant.clip_spec = Clip{job.song_id, job.clip_index, job.clip_start_step, job.clip_num_steps};
       grant.seed = job_seed(job.job_id);
-      grant.config = job_config(job);
+      grant.config = std::move(config).value();
       grant.resume_checkpoint_version = job.checkpoint_version;
       grant.lease_timeout_s = options_.lease_s;
       log_line(LogLevel::kInfo, kLog,
@@ -596,12 +625,23 @@ class Daemon {
     }
   }
 
+  // A learner's grant config: the job's targets and, for a dagger job, its expert, the student's
+  // algorithm and its queue's dagger.* keys.
+  Result<std::string> grant_config(const JobRecord& job) {
+    if (job.kind != JobKind::kDagger) return job_config(job);
+    auto queue = store_->queue_config(job.queue_id);
+    if (!queue.ok()) return queue.status();
+    auto kv = parse_key_values(*queue, "the config of queue " + job.queue_id);
+    if (!kv.ok()) return kv.status();
+    return job_config(job, *kv);
+  }
+
   void handle(const Heartbeat& h) {
     const double now = unix_now();
     FleetMember& m = seen(h.worker_id, h.role, h.host, now);
     m.job_ids.clear();
     for (const auto& l : h.leases) m.job_ids.push_back(l.job_id);
-    if (h.role == WorkerRole::kActor) {
+    if (feeds_jobs(h.role)) {
       for (const auto& l : h.leases) {
         auto it = actors_.find(h.worker_id);
         if (it != actors_.end() && it->second.lease_id == l.lease_id) {
@@ -609,14 +649,16 @@ class Daemon {
           continue;
         }
         if (it == actors_.end()) {
-          // Not known (this scheduler restarted since it was assigned): adopt it if its job runs.
-          auto running = running_jobs();
+          // Not known (this scheduler restarted since it was assigned): adopt it if its job runs
+          // and is of the kind it feeds.
+          auto running = running_jobs(fed_kind(h.role));
           if (running.ok() && std::find(running->begin(), running->end(), l.job_id) != running->end()) {
-            actors_[h.worker_id] = ActorSlot{l.job_id, l.lease_id, now + options_.lease_s, ++actor_leases_};
+            actors_[h.worker_id] = ActorSlot{h.role, l.job_id, l.lease_id, now + options_.lease_s, ++actor_leases_};
             continue;
           }
         }
-        revoke(h.worker_id, l.lease_id, l.job_id, "actor lease " + l.lease_id + " is not held");
+        revoke(h.worker_id, l.lease_id, l.job_id,
+               std::string(role_name(h.role)) + " lease " + l.lease_id + " is not held");
       }
       return;
     }
@@ -663,10 +705,11 @@ class Daemon {
         t.failed += q.failed;
         t.cancelled += q.cancelled;
         t.below_target += q.below_target;
+        t.skipped += q.skipped;
       }
     }
     t.workers = static_cast<uint32_t>(members_.size());
-    t.actors = static_cast<uint32_t>(actors_.size());
+    for (const auto& [worker, slot] : actors_) ++(slot.role == WorkerRole::kCollector ? t.collectors : t.actors);
     t.requests_handled = handled_;
     t.grants = grants_sent_;
     t.expirations = expirations_;
@@ -689,8 +732,8 @@ class Daemon {
   Subscription subs_[5];
   Subscription credit_sub_;
   std::mutex credits_mu_;
-  std::map<std::string, JobNeed> credits_;  // guarded by credits_mu_
-  double last_need_move_unix_s_ = 0;        // worker thread
+  std::map<std::string, JobNeed> credits_;    // guarded by credits_mu_
+  double last_need_move_unix_s_[2] = {0, 0};  // worker thread: actors, collectors
   std::thread worker_;
   std::mutex mu_;
   std::condition_variable cv_;
@@ -714,7 +757,7 @@ class Daemon {
   double slowest_batch_ms_ = 0;               // likewise
   // Worker thread only:
   std::map<std::string, FleetMember> members_;  // by worker id, from heartbeats
-  std::map<std::string, ActorSlot> actors_;     // by actor worker id
+  std::map<std::string, ActorSlot> actors_;     // by actor (or collector) worker id
   uint64_t actor_leases_ = 0;
   uint64_t grants_sent_ = 0, expirations_ = 0;
   std::deque<JobFailure> failures_;  // newest last, at most kRecentFailures
@@ -726,11 +769,17 @@ class Daemon {
 
 uint64_t job_seed(const std::string& job_id) { return fnv1a64(job_id); }
 
-std::string job_config(const JobRecord& job) {
+std::string job_config(const JobRecord& job, const std::map<std::string, std::string>& queue_config) {
   char f1[32];
   std::snprintf(f1, sizeof f1, "%.6g", static_cast<double>(job.target_f1));
-  return format_key_values(
-      {{std::string(kJobTargetF1Key), f1}, {std::string(kJobStepBudgetKey), std::to_string(job.step_budget)}});
+  std::map<std::string, std::string> kv = {{std::string(kJobTargetF1Key), f1},
+                                           {std::string(kJobStepBudgetKey), std::to_string(job.step_budget)}};
+  if (job.kind != JobKind::kDagger) return format_key_values(kv);
+  for (const auto& [k, v] : queue_config)
+    if (k.rfind(kGrantDaggerPrefix, 0) == 0) kv[k] = v;
+  if (!job.depends_on.empty()) kv["dagger.expert_job"] = job.depends_on;
+  kv["learner.algorithm"] = "bc";
+  return format_key_values(kv);
 }
 
 Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet,
@@ -747,32 +796,34 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
   std::string out = "{\"queues\":[";
   std::string text;
   char line[512];
-  std::snprintf(line, sizeof line, "%-20s %8s %7s %7s %9s %12s %7s %9s\n", "QUEUE", "PRIORITY", "QUEUED", "LEASED",
-                "SUCCEEDED", "BELOW_TARGET", "FAILED", "CANCELLED");
+  std::snprintf(line, sizeof line, "%-20s %8s %7s %7s %9s %12s %7s %9s %7s\n", "QUEUE", "PRIORITY", "QUEUED", "LEASED",
+                "SUCCEEDED", "BELOW_TARGET", "FAILED", "CANCELLED", "SKIPPED");
   text += line;
   for (size_t i = 0; i < queues.size(); ++i) {
     const auto& q = queues[i];
     out += (i ? "," : "") + std::string("{\"queue_id\":") + json_quote(q.queue_id) +
            ",\"request_id\":" + json_quote(q.request_id) + ",\"client\":" + json_quote(q.client) +
-           ",\"priority\":" + std::to_string(q.priority) + ",\"counts\":{\"queued\":" + std::to_string(q.queued) +
-           ",\"leased\":" + std::to_string(q.leased) + ",\"succeeded\":" + std::to_string(q.succeeded) +
-           ",\"below_target\":" + std::to_string(q.below_target) + ",\"failed\":" + std::to_string(q.failed) +
-           ",\"cancelled\":" + std::to_string(q.cancelled) + "}}";
-    std::snprintf(line, sizeof line, "%-20s %8d %7u %7u %9u %12u %7u %9u\n", q.queue_id.c_str(), q.priority, q.queued,
-                  q.leased, q.succeeded, q.below_target, q.failed, q.cancelled);
+           ",\"priority\":" + std::to_string(q.priority) + ",\"collect\":" + (q.collect ? "true" : "false") +
+           ",\"counts\":{\"queued\":" + std::to_string(q.queued) + ",\"leased\":" + std::to_string(q.leased) +
+           ",\"succeeded\":" + std::to_string(q.succeeded) + ",\"below_target\":" + std::to_string(q.below_target) +
+           ",\"failed\":" + std::to_string(q.failed) + ",\"cancelled\":" + std::to_string(q.cancelled) +
+           ",\"skipped\":" + std::to_string(q.skipped) + "}}";
+    std::snprintf(line, sizeof line, "%-20s %8d %7u %7u %9u %12u %7u %9u %7u\n", q.queue_id.c_str(), q.priority,
+                  q.queued, q.leased, q.succeeded, q.below_target, q.failed, q.cancelled, q.skipped);
     text += line;
   }
   out += "],\"jobs\":[";
   std::snprintf(line, sizeof line, "\n%-24s %-10s %-12s %8s %6s %6s %10s %6s %11s  %s\n", "JOB", "KIND", "STATE",
                 "ATTEMPTS", "CKPT", "F1", "ENV_STEPS", "ACTORS", "UPD/STEP", "WORKER / LAST ERROR");
   text += line;
-  std::map<std::string, uint32_t> actors;  // job -> actors feeding it
+  std::map<std::string, uint32_t> actors, collectors;  // job -> actors (collectors) feeding it
   for (const auto& m : fleet)
-    if (m.role == WorkerRole::kActor)
-      for (const auto& j : m.job_ids) ++actors[j];
+    if (feeds_jobs(m.role))
+      for (const auto& j : m.job_ids) ++(m.role == WorkerRole::kCollector ? collectors : actors)[j];
   for (size_t i = 0; i < jobs->size(); ++i) {
     const auto& j = (*jobs)[i];
     const uint32_t n_actors = actors.count(j.job_id) ? actors[j.job_id] : 0;
+    const uint32_t n_collectors = collectors.count(j.job_id) ? collectors[j.job_id] : 0;
     // The live ratio of a running job (achieved/target, "*" unthrottled), from its learner's credit.
     std::string ratio_json, ratio_text = "-";
     if (auto r = ratios.find(j.job_id); r != ratios.end() && j.state == kLeased) {
@@ -790,7 +841,8 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
            ",\"clip_index\":" + std::to_string(j.clip_index) + ",\"attempts\":" + std::to_string(j.attempts) +
            ",\"checkpoint_version\":" + std::to_string(j.checkpoint_version) +
            ",\"best_f1\":" + std::to_string(j.best_f1) + ",\"env_steps\":" + std::to_string(j.env_steps) +
-           ",\"actors\":" + std::to_string(n_actors) + ",\"leases\":" + std::to_string(j.leases) + ratio_json +
+           ",\"actors\":" + std::to_string(n_actors) + ",\"collectors\":" + std::to_string(n_collectors) +
+           ",\"depends_on\":" + json_quote(j.depends_on) + ",\"leases\":" + std::to_string(j.leases) + ratio_json +
            ",\"expirations\":" + std::to_string(j.expirations) + ",\"worker\":" + json_quote(j.worker_id) +
            ",\"last_error\":" + json_quote(j.last_error) + ",\"errors\":[";
     for (size_t e = 0; e < j.errors.size(); ++e) out += (e ? "," : "") + json_quote(j.errors[e]);
@@ -798,7 +850,7 @@ Result<std::string> status_json(Store& store, const std::string& queue_id, const
     const std::string who = j.worker_id.empty() ? j.last_error : j.worker_id;
     std::snprintf(line, sizeof line, "%-24s %-10s %-12s %8u %6llu %6.3f %10llu %6u %11s  %s\n", j.job_id.c_str(),
                   kind_name(j.kind), j.state.c_str(), j.attempts, static_cast<unsigned long long>(j.checkpoint_version),
-                  static_cast<double>(j.best_f1), static_cast<unsigned long long>(j.env_steps), n_actors,
+                  static_cast<double>(j.best_f1), static_cast<unsigned long long>(j.env_steps), n_actors + n_collectors,
                   ratio_text.c_str(), who.c_str());
     text += line;
   }

@@ -18,20 +18,28 @@
 //                    creates nothing)
 //   kControlRequests ControlRequest verb "status" (target: a queue id or empty), "cancel", "retry"
 //                    (target: a queue or job id) -> kControlReplies; unknown verbs get ok = false
-//   kLeaseRequests   LeaseRequest from a learner (or collector, evaluator) -> up to `slots`
-//                    Store::grant calls -> one LeaseGrant per job, with the song, clip, seed, the job's
-//                    targets in `config` and the checkpoint version to resume from.
-//                    LeaseRequest from an actor -> a LeaseGrant (role actor) naming the running
-//                    specialist job with the fewest actors; nothing while no job runs (actors ask again)
-//   kHeartbeats      Heartbeat -> Store::renew + Store::progress per learner lease; actor slots renewed
-//                    in memory. A lease that is not held is answered on kLeaseRevocations.
+//   kLeaseRequests   LeaseRequest from a learner (or evaluator) -> up to `slots` Store::grant calls
+//                    -> one LeaseGrant per job, with the song, clip, seed, the job's targets in
+//                    `config` (a dagger job's also its expert, job_config) and the checkpoint version
+//                    to resume from.
+//                    LeaseRequest from an actor (a collector) -> a LeaseGrant (its role) naming the
+//                    running specialist (dagger) job with the fewest actors (collectors); nothing
+//                    while no such job runs (they ask again). An actor never feeds a dagger job, a
+//                    collector never a specialist.
+//   kHeartbeats      Heartbeat -> Store::renew + Store::progress per learner lease; actor and
+//                    collector slots renewed in memory. A lease that is not held is answered on kLeaseRevocations.
 //   kJobResults      JobResult -> Store::progress and Store::finish
 //
-// Actors. A specialist job is one learner plus the actors the scheduler points at it. Actor
-// assignments live in memory (actors are stateless): each sweep drops actors silent for a lease
-// period, moves the actors of jobs that stopped running, and evens the rest out over the running jobs
-// (counts differ by at most one) by sending the moved actor a new grant. After a restart the
-// assignments are rebuilt from the actors' heartbeats.
+// Actors and collectors. A specialist job is one learner plus the actors the scheduler points at it;
+// a dagger job one (student) learner plus collectors. Their assignments live in memory (they are
+// stateless): each sweep drops those silent for a lease period, moves those of jobs that stopped
+// running to running jobs of the same kind, and evens the rest out over them (counts differ by at
+// most one) by sending the moved worker a new grant. After a restart the assignments are rebuilt
+// from their heartbeats.
+//
+// Collection after training. A queue submitted with `collect` has a dagger job per specialist,
+// depending on it; the Store releases it when the specialist succeeds with a best F1 at or above the
+// queue's dagger.min_expert_f1 and skips it otherwise (store.h). Its grant names the expert.
 //
 // Restarts. On start a submission left half stored (staged) is discarded: it was never answered, so
 // its client sends it again. Every lease still held in the database is extended to now + lease_s
@@ -86,8 +94,10 @@ struct FleetMember {
 Status run_scheduler(Bus& bus, const SchedulerOptions& options, ShutdownSignal& shutdown);
 
 // The status body the daemon sends for verb "status" (exposed for tests and tools): JSON with
-// "queues" (id, request_id, client, priority, counts by state), "jobs" (with the actors feeding
-// each), "fleet" (workers heard from) and "text" (a human table).
+// "queues" (id, request_id, client, priority, collect, counts by state), "jobs" (with the actors and
+// collectors feeding each, the job it depends on, and the reason in last_error: a skipped dagger
+// job's says why), "fleet" (workers heard from) and "text" (a human table; its ACTORS column counts
+// a dagger job's collectors, its F1 column is a dagger job's student's best evaluation F1).
 // A running job's update-to-data ratio, from its learner's latest InsertCredit.
 struct JobRatio {
   float achieved = 0, target = 0;
@@ -96,8 +106,10 @@ struct JobRatio {
 Result<std::string> status_json(Store& store, const std::string& queue_id, const std::vector<FleetMember>& fleet = {},
                                 const std::map<std::string, JobRatio>& ratios = {});
 
-// The LeaseGrant::config lines of a job (its target F1 and step budget).
-std::string job_config(const JobRecord& job);
+// The LeaseGrant::config lines of a job: its target F1 and step budget; for a dagger job also
+// dagger.expert_job (the job it depends on), learner.algorithm = bc and the dagger.* keys of
+// `queue_config` (its queue's config), which the learner applies over its own config.
+std::string job_config(const JobRecord& job, const std::map<std::string, std::string>& queue_config = {});
 
 // A 64-bit seed derived from a job id (FNV-1a), stable across runs and processes.
 uint64_t job_seed(const std::string& job_id);

@@ -2,8 +2,13 @@
 // one SQLite database (WAL journal; every mutation one transaction, or a savepoint in one batch).
 //
 // A job moves queued -> leased -> succeeded, or back to queued (a failure below max_attempts, an
-// expired lease), or to failed (max_attempts failures) or cancelled. A job is runnable when it is
-// queued and the job it depends on (if any) has succeeded. grant() hands out the best runnable job:
+// expired lease), or to failed (max_attempts failures), below_target or cancelled. A job is runnable
+// when it is queued and the job it depends on (if any) has succeeded. A dependent never runs on a
+// bad dependency: when its dependency ends below_target, failed, cancelled or skipped, it ends
+// `skipped` with the reason; a dagger job is also skipped when its expert (the specialist it depends
+// on) succeeded with a best F1 below its queue's dagger.min_expert_f1 (default 0.75,
+// common/dagger_config.h). This happens in the transaction that ends the dependency (and is checked
+// again at grant). grant() hands out the best runnable job:
 // highest priority first, then the queue that was granted least recently (round-robin fairness
 // between queues), then the oldest job. Each grant is one BEGIN IMMEDIATE transaction (or part of
 // one batch, which holds the write lock from its start), so any number of Store objects (threads or
@@ -46,7 +51,7 @@
 namespace pianola::scheduler {
 
 // The schema version this binary creates and migrates to (see the migration list in store.cpp).
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 // Job states as stored (the `state` column and JobRecord::state).
 inline constexpr const char* kQueued = "queued";
@@ -57,6 +62,10 @@ inline constexpr const char* kCancelled = "cancelled";
 // Finished without succeeding: the budget is spent below the target F1 (JobOutcome::kBelowTarget).
 // Its checkpoint is kept; retry() queues it again with a fresh budget on top of what it spent.
 inline constexpr const char* kBelowTarget = "below_target";
+// Never ran and never will as it is: its dependency ended without succeeding, or (a dagger job) its
+// expert's best F1 is below the floor. The reason is its last_error. retry() of the dependency
+// queues it again (waiting for the dependency); it is not retried by itself.
+inline constexpr const char* kSkipped = "skipped";
 
 // SQLite's `PRAGMA synchronous` in WAL mode (see the durability note above).
 enum class Synchronous { kNormal, kFull };
@@ -78,7 +87,7 @@ struct JobRecord {
   uint32_t clip_index = 0;
   uint32_t clip_start_step = 0;     // control steps into the song
   uint32_t clip_num_steps = 0;      // <= 550
-  std::string state;                // kQueued, kLeased, kSucceeded, kBelowTarget, kFailed or kCancelled
+  std::string state;                // kQueued, kLeased, kSucceeded, kBelowTarget, kFailed, kCancelled, kSkipped
   std::string depends_on;           // job id that must succeed first; empty for none
   uint32_t attempts = 0;            // failures reported by finish() since the last retry()
   uint32_t expirations = 0;         // leases that expired (do not count as attempts)
@@ -148,7 +157,8 @@ struct QueueCounts {
   std::string request_id;
   std::string client;
   int32_t priority = 0;
-  uint32_t queued = 0, leased = 0, succeeded = 0, failed = 0, cancelled = 0, below_target = 0;
+  uint32_t queued = 0, leased = 0, succeeded = 0, failed = 0, cancelled = 0, below_target = 0, skipped = 0;
+  bool collect = false;  // the queue asked for a dagger job after each specialist
 };
 
 class Store {
@@ -180,10 +190,17 @@ class Store {
 
   // Stores a queue, its songs and one job of kind s.kind per 550-step clip, all in one transaction,
   // at `now_unix_s`. Songs that cannot be split (no notes, bad times, ...) are rejected with a reason
-  // and the rest accepted. Idempotent on s.request_id: a repeat returns the original queue id and
-  // counts with duplicate = true and inserts nothing (the payload is not compared). Fails
-  // (kInvalidArgument) on an empty request_id, no songs, an empty or repeated song_id, or when every
-  // song is rejected (nothing is stored then).
+  // and the rest accepted. With s.collect (specialist queues only) every clip also gets a dagger job
+  // that depends on the clip's specialist: jobs <queue>-0 .. -(N-1) are the N specialists, in clip
+  // order, and <queue>-N .. -(2N-1) their dagger jobs in the same order (target_f1 0: its targets are
+  // the dagger.* keys; step budget dagger.max_trajectories x the clip's steps, a backstop behind the
+  // trajectory budget). s.config holds the queue's dagger.* keys ("key = value" lines, checked by
+  // DaggerConfig; no dagger.expert_job: the scheduler names each job's expert) and needs s.collect.
+  // A queue of kind dagger is refused: a dagger job needs its expert (use collect).
+  // Idempotent on s.request_id: a repeat returns the original queue id and counts with duplicate =
+  // true and inserts nothing (the payload is not compared). Fails (kInvalidArgument) on an empty
+  // request_id, no songs, an empty or repeated song_id, or when every song is rejected (nothing is
+  // stored then).
   Result<SubmitResult> submit(const QueueSubmission& s, double now_unix_s = 0);
   // The same in two halves: prepare() cuts the songs into clips (CPU work, tens of milliseconds for
   // thousands of clips; no database, so any thread may run it while this Store serves other calls),
@@ -207,6 +224,7 @@ class Store {
   Result<int> discard_staged();
 
   // Adds one job to an existing queue (kNotFound for an unknown queue, song, clip or dependency).
+  // A job whose dependency has already ended is settled at once (skipped, see above).
   Result<JobRecord> add_job(const NewJob& j);
 
   // Grants the best runnable job whose kind is in `kinds` (empty: any kind) to `worker_id` for
@@ -227,8 +245,10 @@ class Store {
   // job is queued again (resuming its checkpoint) or, at max_attempts, failed. kCancelled: the job
   // is cancelled. kReleased: the worker gave it back unfinished; it is queued again (resuming its
   // checkpoint) with no attempt counted. kBelowTarget: the budget was spent below the target F1;
-  // the job ends in kBelowTarget (not succeeded; its dependents stay blocked). kNotFound when the
-  // lease is not held.
+  // the job ends in kBelowTarget (not succeeded). A job that ends (every outcome but a failure below
+  // max_attempts and kReleased) settles its queued dependents in the same transaction: skipped unless
+  // it succeeded (and, for dagger dependents, with a best F1 at or above the floor). kNotFound when
+  // the lease is not held.
   Status finish(const std::string& lease_id, JobOutcome outcome, const std::string& reason);
 
   // Puts every lease that expired at or before now_unix_s back in the queue (keeping its
@@ -250,7 +270,9 @@ class Store {
 
   // Puts a failed, cancelled or below-target job (or all of them in a queue) back in the queue with
   // attempts reset to 0 (errors are kept); a below-target job's step budget becomes its env steps
-  // plus its queue's step budget. kNotFound for an unknown id, kInvalidArgument for a job in another state.
+  // plus its queue's step budget. The jobs skipped because of them (transitively) are queued again
+  // too, waiting for them. kNotFound for an unknown id, kInvalidArgument for a job in another state
+  // (a skipped job: retry its dependency).
   Status retry(const std::string& queue_or_job_id);
 
   // All jobs, or those of one queue, in submission order.
@@ -262,6 +284,9 @@ class Store {
   Result<Song> song(const std::string& queue_id, const std::string& song_id);
   // Job counts by state for every queue, in submission order.
   Result<std::vector<QueueCounts>> queue_counts();
+  // A queue's config as submitted (QueueSubmission::config: its dagger.* keys, "key = value" lines;
+  // empty for none). kNotFound for an unknown queue.
+  Result<std::string> queue_config(const std::string& queue_id);
 
  private:
   struct Impl;

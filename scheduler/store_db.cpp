@@ -1,7 +1,9 @@
 // The store's connection: SQLite errors as Status, cached statements, transactions and batches, and
 // the small queries several calls share.
+#include <cstdio>
 #include <utility>
 
+#include "common/checkpoint/archive.h"
 #include "scheduler/store_internal.h"
 
 namespace pianola::scheduler {
@@ -190,6 +192,97 @@ Result<bool> Conn::queue_exists(const std::string& queue_id, std::string_view op
   Query q(*this, *s, op);
   q.bind(1, queue_id);
   return q.step();
+}
+
+Result<DaggerConfig> queue_dagger_config(const std::string& config, const std::string& queue_id) {
+  auto kv = parse_key_values(config, "the config of queue " + queue_id);
+  if (!kv.ok()) return corrupt(kv.status().message());
+  auto d = DaggerConfig::from_key_values(*kv);
+  if (!d.ok()) return corrupt("the config of queue " + queue_id + ": " + d.status().message());
+  return d;
+}
+
+namespace {
+
+// A dependency as settle_dependents reads it.
+struct Dependency {
+  std::string state, last_error;
+  float best_f1 = 0;
+};
+
+// One queued dependent of it, with its queue's config.
+struct Dependent {
+  std::string job_id, queue_id, config;
+  JobKind kind = JobKind::kSpecialist;
+};
+
+// Why `d` cannot run on its dependency `dep_id` as it ended, or "" when it can.
+Result<std::string> skip_reason(const Dependent& d, const std::string& dep_id, const Dependency& dep) {
+  const std::string what = d.kind == JobKind::kDagger ? "expert " : "dependency ";
+  if (dep.state != kSucceeded)
+    return what + dep_id + " ended " + dep.state + (dep.last_error.empty() ? "" : " (" + dep.last_error + ")");
+  if (d.kind != JobKind::kDagger) return std::string();
+  auto floor = queue_dagger_config(d.config, d.queue_id);
+  if (!floor.ok()) return floor.status();
+  if (!(dep.best_f1 < static_cast<float>(floor->min_expert_f1))) return std::string();
+  char buf[160];
+  std::snprintf(buf, sizeof buf, " F1 %.3f below dagger.min_expert_f1 %g", static_cast<double>(dep.best_f1),
+                floor->min_expert_f1);
+  return what + dep_id + buf;
+}
+
+}  // namespace
+
+Result<int> Conn::settle_dependents(const std::string& job_id, std::string_view op) {
+  Dependency dep;
+  {
+    static const std::string kSql = "SELECT state, last_error, best_f1 FROM jobs WHERE job_id = ?1";
+    auto s = prepare(kSql, op);
+    if (!s.ok()) return s.status();
+    Query q(*this, *s, op);
+    q.bind(1, job_id);
+    auto row = q.step();
+    if (!row.ok()) return row.status();
+    if (!*row) return 0;
+    dep = {q.text(0), q.text(1), q.f32(2)};
+  }
+  if (dep.state == kQueued || dep.state == kLeased) return 0;
+  std::vector<Dependent> dependents;
+  {
+    static const std::string kSql =
+        "SELECT d.job_id, d.queue_id, q.config, d.kind FROM jobs d JOIN queues q ON q.queue_id = d.queue_id "
+        "WHERE d.depends_on = ?1 AND d.state = 'queued' ORDER BY d.seq";
+    auto s = prepare(kSql, op);
+    if (!s.ok()) return s.status();
+    Query q(*this, *s, op);
+    q.bind(1, job_id);
+    for (;;) {
+      auto row = q.step();
+      if (!row.ok()) return row.status();
+      if (!*row) break;
+      dependents.push_back({q.text(0), q.text(1), q.text(2), static_cast<JobKind>(q.u32(3))});
+    }
+  }
+  int skipped = 0;
+  for (const Dependent& d : dependents) {
+    auto reason = skip_reason(d, job_id, dep);
+    if (!reason.ok()) return reason.status();
+    if (reason->empty()) continue;
+    static const std::string kSql = "UPDATE jobs SET state = 'skipped', last_error = ?2 WHERE job_id = ?1";
+    auto s = prepare(kSql, op);
+    if (!s.ok()) return s.status();
+    {
+      Query q(*this, *s, op);
+      q.bind(1, d.job_id).bind(2, *reason);
+      PIANOLA_RETURN_IF_ERROR(q.run());
+    }
+    PIANOLA_RETURN_IF_ERROR(add_error(d.job_id, *reason, op));
+    ++skipped;
+    auto more = settle_dependents(d.job_id, op);  // a skipped job's own dependents
+    if (!more.ok()) return more.status();
+    skipped += *more;
+  }
+  return skipped;
 }
 
 }  // namespace store_internal

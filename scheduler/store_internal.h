@@ -21,6 +21,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "common/dagger_config.h"
 #include "common/status.h"
 #include "scheduler/store.h"
 
@@ -195,7 +196,16 @@ struct Conn {
   Result<std::optional<std::string>> job_state(const std::string& job_id, std::string_view op);
   // Whether a published (not staged) queue of that id exists.
   Result<bool> queue_exists(const std::string& queue_id, std::string_view op);
+  // Settles the queued dependents of `job_id` (see store.h): none while it is queued or leased; all
+  // of them skipped, with the reason, when it ended without succeeding; its dagger dependents
+  // skipped when it succeeded with a best F1 below their queue's dagger.min_expert_f1. Skipped
+  // jobs settle their own dependents in turn. Returns how many were skipped.
+  Result<int> settle_dependents(const std::string& job_id, std::string_view op);
 };
+
+// The dagger settings of a queue's config (QueueSubmission::config), kCorrupt naming the queue when
+// the stored text does not parse (it was checked at submission).
+Result<DaggerConfig> queue_dagger_config(const std::string& config, const std::string& queue_id);
 
 using Query = Conn::Query;
 using Transaction = Conn::Transaction;

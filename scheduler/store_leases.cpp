@@ -26,6 +26,7 @@ uint32_t kind_mask(const std::vector<JobKind>& kinds) {
 struct Pick {
   int64_t seq = 0;
   std::string queue_id;
+  std::string depends_on;  // empty for none
 };
 
 // The best runnable job of a kind in `kinds`, or nullopt: each queue's best runnable job (an index
@@ -40,7 +41,7 @@ WITH heads AS (
                   OR EXISTS (SELECT 1 FROM jobs d WHERE d.job_id = j.depends_on AND d.state = 'succeeded'))
            ORDER BY j.priority DESC, j.seq LIMIT 1) AS head
   FROM queues q WHERE q.staged = 0)
-SELECT j.seq, j.queue_id FROM heads h JOIN jobs j ON j.seq = h.head
+SELECT j.seq, j.queue_id, COALESCE(j.depends_on, '') FROM heads h JOIN jobs j ON j.seq = h.head
 ORDER BY j.priority DESC, h.last_granted, j.seq LIMIT 1)sql";
   auto st = conn.prepare(kPick, "grant (picking a job)");
   if (!st.ok()) return st.status();
@@ -49,7 +50,7 @@ ORDER BY j.priority DESC, h.last_granted, j.seq LIMIT 1)sql";
   auto row = q.step();
   if (!row.ok()) return row.status();
   if (!*row) return std::optional<Pick>();
-  return std::optional<Pick>(Pick{q.i64(0), q.text(1)});
+  return std::optional<Pick>(Pick{q.i64(0), q.text(1), q.text(2)});
 }
 
 // Leases job `seq` to `worker_id` until `expires_unix_s`: a new lease id, one more lease counted.
@@ -208,10 +209,28 @@ Result<std::optional<JobRecord>> Store::grant(const std::string& worker_id, cons
   Impl& impl = *impl_;
   Transaction tx(impl);
   PIANOLA_RETURN_IF_ERROR(tx.begin("grant"));
-  auto pick = pick_job(impl, kinds);
-  if (!pick.ok()) return pick.status();
-  if (!pick->has_value()) return std::optional<JobRecord>();
-  const Pick& p = **pick;
+  std::optional<Pick> picked;
+  for (;;) {
+    auto pick = pick_job(impl, kinds);
+    if (!pick.ok()) return pick.status();
+    if (!pick->has_value()) {
+      PIANOLA_RETURN_IF_ERROR(tx.commit("grant"));  // dependents settled on the way are kept
+      return std::optional<JobRecord>();
+    }
+    // A dependent is settled again before it runs (a database from before the floor, say): one
+    // that is skipped now is not granted, and the next best is picked.
+    if ((*pick)->depends_on.empty()) {
+      picked = std::move(*pick);
+      break;
+    }
+    auto skipped = impl.settle_dependents((*pick)->depends_on, "grant (settling dependents)");
+    if (!skipped.ok()) return skipped.status();
+    if (*skipped == 0) {
+      picked = std::move(*pick);
+      break;
+    }
+  }
+  const Pick& p = *picked;
   PIANOLA_RETURN_IF_ERROR(lease_job(impl, p.seq, worker_id, now_unix_s + lease_s));
   PIANOLA_RETURN_IF_ERROR(mark_granted(impl, p.queue_id));
   auto out = read_leased(impl, p.seq);
@@ -267,6 +286,8 @@ Status Store::finish(const std::string& lease_id, JobOutcome outcome, const std:
     return invalid_argument("scheduler store " + path_ + ": finish: unknown outcome " +
                             std::to_string(static_cast<uint32_t>(outcome)));
   PIANOLA_RETURN_IF_ERROR(end_lease(impl, **held, *ending));
+  auto settled = impl.settle_dependents((*held)->job_id, "finish (settling dependents)");
+  if (!settled.ok()) return settled.status();
   return tx.commit("finish");
 }
 

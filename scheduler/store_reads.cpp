@@ -48,10 +48,11 @@ Result<Song> Store::song(const std::string& queue_id, const std::string& song_id
 
 Result<std::vector<QueueCounts>> Store::queue_counts() {
   static const std::string kSql = R"sql(
-SELECT q.queue_id, q.request_id, q.client, q.priority,
+SELECT q.queue_id, q.request_id, q.client, q.priority, q.collect,
        COUNT(CASE WHEN j.state = 'queued' THEN 1 END), COUNT(CASE WHEN j.state = 'leased' THEN 1 END),
        COUNT(CASE WHEN j.state = 'succeeded' THEN 1 END), COUNT(CASE WHEN j.state = 'failed' THEN 1 END),
-       COUNT(CASE WHEN j.state = 'cancelled' THEN 1 END), COUNT(CASE WHEN j.state = 'below_target' THEN 1 END)
+       COUNT(CASE WHEN j.state = 'cancelled' THEN 1 END), COUNT(CASE WHEN j.state = 'below_target' THEN 1 END),
+       COUNT(CASE WHEN j.state = 'skipped' THEN 1 END)
 FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id WHERE q.staged = 0 GROUP BY q.seq ORDER BY q.seq)sql";
   auto st = impl_->prepare(kSql, "queue_counts");
   if (!st.ok()) return st.status();
@@ -61,9 +62,33 @@ FROM queues q LEFT JOIN jobs j ON j.queue_id = q.queue_id WHERE q.staged = 0 GRO
     auto row = q.step();
     if (!row.ok()) return row.status();
     if (!*row) return out;
-    out.push_back(
-        {q.text(0), q.text(1), q.text(2), q.i32(3), q.u32(4), q.u32(5), q.u32(6), q.u32(7), q.u32(8), q.u32(9)});
+    QueueCounts c;
+    c.queue_id = q.text(0);
+    c.request_id = q.text(1);
+    c.client = q.text(2);
+    c.priority = q.i32(3);
+    c.collect = q.i64(4) != 0;
+    c.queued = q.u32(5);
+    c.leased = q.u32(6);
+    c.succeeded = q.u32(7);
+    c.failed = q.u32(8);
+    c.cancelled = q.u32(9);
+    c.below_target = q.u32(10);
+    c.skipped = q.u32(11);
+    out.push_back(std::move(c));
   }
+}
+
+Result<std::string> Store::queue_config(const std::string& queue_id) {
+  static const std::string kSql = "SELECT config FROM queues WHERE queue_id = ?1 AND staged = 0";
+  auto st = impl_->prepare(kSql, "queue_config");
+  if (!st.ok()) return st.status();
+  Query q(*impl_, *st, "queue_config");
+  q.bind(1, queue_id);
+  auto row = q.step();
+  if (!row.ok()) return row.status();
+  if (!*row) return not_found("scheduler store " + path_ + ": no queue '" + queue_id + "'");
+  return q.text(0);
 }
 
 }  // namespace pianola::scheduler

@@ -128,6 +128,48 @@ CREATE INDEX jobs_runnable ON jobs(queue_id, state, priority DESC, seq);
 CREATE INDEX jobs_by_expiry ON jobs(lease_expires_unix_s) WHERE state = 'leased';
 CREATE INDEX jobs_by_dependency ON jobs(depends_on) WHERE depends_on IS NOT NULL;
 )sql"},
+    // 4: collection after training. A queue may ask for a dagger job after each specialist
+    // (`collect`) with its dagger.* keys (`config`), and a job can end 'skipped': its dependency did
+    // not give it a usable expert (ended below its target, failed, was cancelled, or succeeded below
+    // dagger.min_expert_f1). The jobs table is rebuilt for the CHECK, as in version 3.
+    {4, R"sql(
+ALTER TABLE queues ADD COLUMN collect INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE queues ADD COLUMN config TEXT NOT NULL DEFAULT '';
+CREATE TABLE jobs_v4 (
+  seq INTEGER PRIMARY KEY,
+  job_id TEXT NOT NULL UNIQUE,
+  queue_id TEXT NOT NULL REFERENCES queues(queue_id),
+  kind INTEGER NOT NULL,
+  priority INTEGER NOT NULL,
+  song_id TEXT NOT NULL,
+  clip_index INTEGER NOT NULL,
+  clip_start_step INTEGER NOT NULL,
+  clip_num_steps INTEGER NOT NULL,
+  state TEXT NOT NULL
+    CHECK (state IN ('queued', 'leased', 'succeeded', 'below_target', 'failed', 'cancelled', 'skipped')),
+  depends_on TEXT REFERENCES jobs(job_id),
+  attempts INTEGER NOT NULL DEFAULT 0,
+  expirations INTEGER NOT NULL DEFAULT 0,
+  last_error TEXT NOT NULL DEFAULT '',
+  checkpoint_version INTEGER NOT NULL DEFAULT 0,
+  best_f1 REAL NOT NULL DEFAULT 0,
+  env_steps INTEGER NOT NULL DEFAULT 0,
+  lease_id TEXT UNIQUE,
+  worker_id TEXT NOT NULL DEFAULT '',
+  lease_expires_unix_s REAL NOT NULL DEFAULT 0,
+  leases INTEGER NOT NULL DEFAULT 0,
+  target_f1 REAL NOT NULL,
+  step_budget INTEGER NOT NULL,
+  FOREIGN KEY (queue_id, song_id, clip_index) REFERENCES clips(queue_id, song_id, clip_index),
+  CHECK ((state = 'leased') = (lease_id IS NOT NULL))
+);
+INSERT INTO jobs_v4 SELECT * FROM jobs;
+DROP TABLE jobs;
+ALTER TABLE jobs_v4 RENAME TO jobs;
+CREATE INDEX jobs_runnable ON jobs(queue_id, state, priority DESC, seq);
+CREATE INDEX jobs_by_expiry ON jobs(lease_expires_unix_s) WHERE state = 'leased';
+CREATE INDEX jobs_by_dependency ON jobs(depends_on) WHERE depends_on IS NOT NULL;
+)sql"},
 };
 static_assert(std::size(kMigrations) == kSchemaVersion, "one migration per schema version");
 

@@ -7,6 +7,7 @@
 #include <set>
 #include <utility>
 
+#include "common/checkpoint/archive.h"
 #include "common/music/trajectory.h"
 #include "scheduler/store_internal.h"
 
@@ -16,6 +17,29 @@ namespace {
 using store_internal::Conn;
 using store_internal::Query;
 using store_internal::Transaction;
+
+// A queue's collection settings: dagger jobs only after specialists (a dagger job needs its expert),
+// and a config of dagger.* keys that DaggerConfig accepts, without the expert (each job's own).
+Status validate_collection(const QueueSubmission& s, const std::string& where) {
+  if (s.kind == JobKind::kDagger)
+    return invalid_argument(where + ": a dagger job needs its expert: submit the songs as specialist jobs with " +
+                            "collect (pianola submit --collect), and each clip's dagger job follows its specialist");
+  if (s.collect && s.kind != JobKind::kSpecialist)
+    return invalid_argument(where + ": collect follows specialist jobs; this queue's kind is " + kind_name(s.kind));
+  if (s.config.empty()) return {};
+  if (!s.collect)
+    return invalid_argument(where + ": a config (dagger.* keys) is for the dagger jobs of a queue with collect");
+  auto kv = parse_key_values(s.config, where + ": config");
+  if (!kv.ok()) return kv.status();
+  for (const auto& [k, v] : *kv) {
+    if (k.rfind("dagger.", 0) != 0)
+      return invalid_argument(where + ": config key '" + k + "': a queue's config holds dagger.* keys only");
+    if (k == "dagger.expert_job")
+      return invalid_argument(where + ": config key 'dagger.expert_job': the scheduler names each dagger job's expert");
+  }
+  auto d = DaggerConfig::from_key_values(*kv);
+  return d.ok() ? Status{} : d.status().with_context(where + ": config");
+}
 
 // The checks of a submission's first part: ids present and distinct, target finite, and `p` made
 // by prepare() from its own submission.
@@ -29,6 +53,7 @@ Status validate(const PreparedSubmission& p, const std::string& path, const std:
     if (!ids.insert(song.song_id).second) return invalid_argument(where + ": song_id '" + song.song_id + "' repeats");
   }
   if (!std::isfinite(s.target_f1)) return invalid_argument(where + ": target_f1 is not finite");
+  PIANOLA_RETURN_IF_ERROR(validate_collection(s, where));
   for (size_t i = 0; i < p.accepted.size(); ++i)  // prepare() made it from this very submission
     PIANOLA_CHECK(p.accepted[i].song < s.songs.size() && (i == 0 || p.accepted[i - 1].song < p.accepted[i].song),
                   "a PreparedSubmission that prepare() did not make");
@@ -92,8 +117,8 @@ Status insert_queue(Conn& conn, const QueueSubmission& s, double now_unix_s, Sub
   {
     static const std::string kSql =
         "INSERT INTO queues (seq, queue_id, request_id, client, kind, priority, target_f1, step_budget, "
-        "songs_accepted, jobs_created, created_unix_s, staged) "
-        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, 1)";
+        "songs_accepted, jobs_created, created_unix_s, staged, collect, config) "
+        "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, 1, ?12, ?13)";
     auto st = conn.prepare(kSql, "submit (inserting the queue)");
     if (!st.ok()) return st.status();
     Query q(conn, *st, "submit (inserting the queue)");
@@ -107,7 +132,9 @@ Status insert_queue(Conn& conn, const QueueSubmission& s, double now_unix_s, Sub
         .bind(8, s.step_budget)
         .bind(9, out.songs_accepted)
         .bind(10, out.jobs_created)
-        .bind(11, now_unix_s);
+        .bind(11, now_unix_s)
+        .bind(12, static_cast<int64_t>(s.collect ? 1 : 0))
+        .bind(13, s.config);
     PIANOLA_RETURN_IF_ERROR(q.run());
   }
   for (const SongRejection& r : out.rejected) {
@@ -121,8 +148,19 @@ Status insert_queue(Conn& conn, const QueueSubmission& s, double now_unix_s, Sub
   return {};
 }
 
-// Stores jobs [from, to) of the submission in queue `queue_id`, numbered across its songs in order;
-// a song (and its blob) is stored with its first clip.
+// How many clips (specialist jobs) a prepared submission has, and how many jobs in all (twice as
+// many with collect: a dagger job per clip).
+uint32_t clip_count(const PreparedSubmission& p) {
+  uint32_t n = 0;
+  for (const auto& a : p.accepted) n += static_cast<uint32_t>(a.clips.size());
+  return n;
+}
+uint32_t job_total(const PreparedSubmission& p) { return clip_count(p) * (p.submission.collect ? 2 : 1); }
+
+// Stores jobs [from, to) of the submission in queue `queue_id`: numbers 0 .. clips-1 are the clip
+// jobs, numbered across its songs in order (a song, and its blob, is stored with its first clip);
+// with collect, numbers clips .. 2 clips-1 are the dagger jobs of the clip jobs in the same order,
+// each depending on its clip's job (stored in this part or an earlier one: a lower number).
 class JobWriter {
  public:
   JobWriter(Conn& conn, const PreparedSubmission& p, const std::string& queue_id)
@@ -142,6 +180,7 @@ class JobWriter {
         PIANOLA_RETURN_IF_ERROR(insert_clip_job(a.clips[k], n + k));
       n += count;
     }
+    if (p_.submission.collect && to > n) PIANOLA_RETURN_IF_ERROR(write_dagger_jobs(std::max(from, n) - n, to - n));
     return {};
   }
 
@@ -160,9 +199,15 @@ class JobWriter {
     if (!clip_st.ok()) return clip_st.status();
     auto job_st = conn_.prepare(kJobSql, "submit (inserting a job)");
     if (!job_st.ok()) return job_st.status();
+    static const std::string kDaggerSql =
+        "INSERT INTO jobs (job_id, queue_id, kind, priority, song_id, clip_index, clip_start_step, clip_num_steps, "
+        "state, depends_on, target_f1, step_budget) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, 'queued', ?9, ?10, ?11)";
+    auto dagger_st = conn_.prepare(kDaggerSql, "submit (inserting a dagger job)");
+    if (!dagger_st.ok()) return dagger_st.status();
     song_st_ = *song_st;
     clip_st_ = *clip_st;
     job_st_ = *job_st;
+    dagger_st_ = *dagger_st;
     return {};
   }
 
@@ -175,6 +220,41 @@ class JobWriter {
         .bind(4, song.source)
         .bind(5, a.num_steps)
         .bind_blob(6, store_internal::encode_song(song));
+    return q.run();
+  }
+
+  // The dagger jobs of clip jobs [from, to).
+  Status write_dagger_jobs(uint32_t from, uint32_t to) {
+    auto kv = parse_key_values(p_.submission.config, "config");
+    PIANOLA_CHECK(kv.ok(), "a queue config that validate() did not check");
+    auto settings = DaggerConfig::from_key_values(*kv);
+    PIANOLA_CHECK(settings.ok(), "a queue config that validate() did not check");
+    const uint32_t clips = clip_count(p_);
+    uint32_t n = 0;
+    for (const auto& a : p_.accepted)
+      for (const Clip& c : a.clips) {
+        if (n >= from && n < to) PIANOLA_RETURN_IF_ERROR(insert_dagger_job(c, n, clips, *settings));
+        ++n;
+      }
+    return {};
+  }
+
+  // The dagger job of clip job `clip_job` (number clips + clip_job), depending on it.
+  Status insert_dagger_job(const Clip& c, uint32_t clip_job, uint32_t clips, const DaggerConfig& settings) {
+    const QueueSubmission& s = p_.submission;
+    const uint64_t budget = static_cast<uint64_t>(settings.max_trajectories) * std::max<uint32_t>(1, c.num_steps);
+    Query q(conn_, dagger_st_, "submit (inserting a dagger job)");
+    q.bind(1, queue_id_ + "-" + std::to_string(clips + clip_job))
+        .bind(2, queue_id_)
+        .bind(3, static_cast<uint32_t>(JobKind::kDagger))
+        .bind(4, s.priority)
+        .bind(5, c.song_id)
+        .bind(6, c.index)
+        .bind(7, c.start_step)
+        .bind(8, c.num_steps)
+        .bind(9, queue_id_ + "-" + std::to_string(clip_job))
+        .bind(10, 0.0f)
+        .bind(11, budget);
     return q.run();
   }
 
@@ -206,6 +286,7 @@ class JobWriter {
   sqlite3_stmt* song_st_ = nullptr;
   sqlite3_stmt* clip_st_ = nullptr;
   sqlite3_stmt* job_st_ = nullptr;
+  sqlite3_stmt* dagger_st_ = nullptr;
 };
 
 // add_job's clip: its start step and step count, kNotFound naming it when the queue has none.
@@ -296,8 +377,7 @@ Result<std::optional<SubmitResult>> Store::submit_part(const PreparedSubmission&
   const bool first = progress.queue_id.empty();
   if (max_jobs == 0) return invalid_argument(where + ": max_jobs must be > 0");
   if (first) PIANOLA_RETURN_IF_ERROR(validate(p, path_, where));
-  uint32_t total_jobs = 0;
-  for (const auto& a : p.accepted) total_jobs += static_cast<uint32_t>(a.clips.size());
+  const uint32_t total_jobs = job_total(p);
 
   Impl& impl = *impl_;
   const std::string_view op = "submit";
@@ -373,6 +453,10 @@ Result<JobRecord> Store::add_job(const NewJob& j) {
   if (!n.ok()) return n.status();
   const std::string job_id = j.queue_id + "-" + std::to_string(*n);
   PIANOLA_RETURN_IF_ERROR(insert_job(impl, j, job_id, span->first, span->second));
+  if (!j.depends_on.empty()) {  // a dependency that has ended already settles the new job now
+    auto settled = impl.settle_dependents(j.depends_on, "add_job (settling)");
+    if (!settled.ok()) return settled.status();
+  }
   PIANOLA_RETURN_IF_ERROR(tx.commit("add_job"));
   return job(job_id);
 }

@@ -127,13 +127,22 @@ Result<JobTargets> job_targets(const LeaseGrant& grant) {
       t.step_budget = std::strtoull(v.c_str(), &end, 10);
       if (end == v.c_str() || *end || t.step_budget == 0)
         return invalid_argument("job " + grant.job_id + ": " + k + " = '" + v + "' is not a step count > 0");
-    } else {
+    } else if (k.rfind(kGrantDaggerPrefix, 0) != 0 && k.rfind(kGrantLearnerPrefix, 0) != 0) {
       return invalid_argument("job " + grant.job_id + ": unknown key '" + k + "' in its config (a newer scheduler?)");
     }
   }
   if (t.step_budget == 0)
     return invalid_argument("job " + grant.job_id + ": its config has no " + std::string(kJobStepBudgetKey));
   return t;
+}
+
+Result<std::map<std::string, std::string>> grant_overrides(const LeaseGrant& grant) {
+  auto kv = parse_key_values(grant.config, "the config of job " + grant.job_id);
+  if (!kv.ok()) return kv.status();
+  std::map<std::string, std::string> out;
+  for (auto& [k, v] : *kv)
+    if (k.rfind(kGrantDaggerPrefix, 0) == 0 || k.rfind(kGrantLearnerPrefix, 0) == 0) out.emplace(k, std::move(v));
+  return out;
 }
 
 Result<LeaseEndpoints> open_lease_endpoints(Bus& bus, const std::function<bool(const std::string&)>& mine,
@@ -256,8 +265,8 @@ void LeaseClient::on_grant(const LeaseGrant& g) {
         (current_ && current_->lease_id == g.lease_id) ||
         std::any_of(pending_.begin(), pending_.end(), [&](const LeaseGrant& p) { return p.lease_id == g.lease_id; });
     if (known) return;  // a repeated grant (an answer to a repeated request)
-    if (options_.role == WorkerRole::kActor) {
-      // The newest assignment wins: an actor feeds one job at a time.
+    if (feeds_jobs(options_.role)) {
+      // The newest assignment wins: an actor (or collector) feeds one job at a time.
       pending_.clear();
       pending_.push_back(g);
       if (current_) lost_ = true;
@@ -353,7 +362,7 @@ Status LeaseClient::finish(JobOutcome outcome, const std::string& reason, float 
     lost_ = false;
   }
   if (!lease) return invalid_argument("finish: no lease is held");
-  if (options_.role == WorkerRole::kActor) return Status::success();
+  if (feeds_jobs(options_.role)) return Status::success();
   return send_result(*lease, outcome, reason, std::max(final_f1, p.best_f1), std::max(env_steps, p.env_steps),
                      std::max(checkpoint_version, p.checkpoint_version));
 }

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -44,14 +45,32 @@ std::string random_request_id(const std::string& prefix);
 // Keys of LeaseGrant::config ("key = value" lines) for a learner, written by the daemon.
 inline constexpr std::string_view kJobTargetF1Key = "job.target_f1";      // 0: budget only
 inline constexpr std::string_view kJobStepBudgetKey = "job.step_budget";  // env steps
+// A dagger job's grant also carries config keys for the learner to run it with, over its own
+// config: dagger.expert_job (the specialist it depends on), learner.algorithm = bc, and the
+// queue's dagger.* keys. They are the grant's only other prefixes.
+inline constexpr std::string_view kGrantDaggerPrefix = "dagger.";
+inline constexpr std::string_view kGrantLearnerPrefix = "learner.";
 
 // What a job's grant asks of a learner (parsed from LeaseGrant::config).
 struct JobTargets {
   double target_f1 = 0;      // 0: the budget only
   uint64_t step_budget = 0;  // env steps
 };
-// kInvalidArgument naming the key when a line is malformed or a value out of range.
+// kInvalidArgument naming the key when a line is malformed, a value out of range, or a key is
+// neither a job.* key nor one of the prefixes above.
 Result<JobTargets> job_targets(const LeaseGrant& grant);
+// The grant's dagger.* and learner.* keys: what the learner merges over its own config (the grant
+// wins). Empty for a specialist job.
+Result<std::map<std::string, std::string>> grant_overrides(const LeaseGrant& grant);
+
+// Actors and collectors: stateless workers the scheduler points at running jobs (actors at
+// specialist jobs, collectors at dagger jobs). Their leases live in the scheduler's memory, they
+// send no JobResult, and a new grant replaces the one they hold.
+inline bool feeds_jobs(WorkerRole role) { return role == WorkerRole::kActor || role == WorkerRole::kCollector; }
+// The kind of job such a worker feeds.
+inline JobKind fed_kind(WorkerRole role) {
+  return role == WorkerRole::kCollector ? JobKind::kDagger : JobKind::kSpecialist;
+}
 
 // A worker's side of the lease topics: it writes requests, heartbeats and results, and hears the
 // grants and revocations addressed to it, i.e. whose worker_id `mine` accepts (one worker's id, or
@@ -102,10 +121,10 @@ struct LeaseClientOptions {
 //   acquire()  sends LeaseRequests until a grant addressed to this worker arrives.
 //   report()   sets the progress that the heartbeat thread sends with the lease (learners).
 //   lost()     true once the scheduler revoked the lease (a heartbeat named a lease it does not hold:
-//              expired during a partition, cancelled) or, for actors, replaced it with a grant for
+//              expired during a partition, cancelled) or, for actors and collectors, replaced it with a grant for
 //              another job (rebalancing). The worker stops that job; acquire() then returns the
 //              replacement at once, if any.
-//   finish()   ends the lease with a JobResult (learners), or just drops it (actors).
+//   finish()   ends the lease with a JobResult (learners), or just drops it (actors, collectors).
 //
 // A heartbeat (with the lease's progress, or none while idle) goes out every heartbeat period from
 // a thread of its own, so a worker busy in a long update still renews its lease. A learner that

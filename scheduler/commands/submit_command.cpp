@@ -10,8 +10,10 @@
 #include <filesystem>
 #include <set>
 
+#include "common/checkpoint/archive.h"
 #include "common/cli/args.h"
 #include "common/cli/job_args.h"
+#include "common/dagger_config.h"
 #include "common/dds/bus.h"
 #include "common/json.h"
 #include "common/music/builtin.h"
@@ -26,15 +28,26 @@ namespace fs = std::filesystem;
 
 constexpr const char* kUsage =
     "usage: pianola submit FILES|DIR [--builtin NAME]... [--kind K] [--priority N] [--target-f1 X] [--steps S]\n"
-    "                      [--request-id ID] [--stretch X] [--json] [--timeout S]\n"
+    "                      [--collect [--set dagger.k=v,...] [--config FILE]] [--request-id ID] [--stretch X]\n"
+    "                      [--json] [--timeout S]\n"
     "\n"
     "Sends the songs (MIDI files, every *.mid of a directory, built-in songs) to the scheduler as one\n"
     "queue of specialist jobs, one per 550-step clip, and prints the queue id. Songs that do not\n"
-    "parse are listed as rejected and not sent. Exit 0 when the queue was accepted.\n";
+    "parse are listed as rejected and not sent. Exit 0 when the queue was accepted.\n"
+    "\n"
+    "With --collect every clip also gets a dagger job (DAgger collection, RP1M++) that waits for its\n"
+    "specialist: when the specialist succeeds with a best F1 at or above dagger.min_expert_f1 (default\n"
+    "0.75) the dagger job is granted to a learner (a bc student) with that specialist as its expert,\n"
+    "and collectors (pianola collector --scheduler) collect for it; otherwise it is skipped, and\n"
+    "`pianola status` says why. --set/--config give the dagger jobs' dagger.* keys (their floor,\n"
+    "targets, trajectory budget; common/dagger_config.h).\n";
 
 const std::vector<FlagSpec> kFlags = {
     {"builtin", true, "a built-in song (repeatable): middle_c, c_major_scale_right, twinkle, ..."},
-    {"kind", true, "job kind: specialist (default), dagger or eval (one job per clip)"},
+    {"kind", true, "job kind: specialist (default) or eval (one job per clip); dagger jobs come with --collect"},
+    {"collect", false, "a dagger job per clip after its specialist (DAgger collection)"},
+    {"set", true, "with --collect: the dagger jobs' settings, dagger.k=v,... (e.g. dagger.min_expert_f1=0.5)"},
+    {"config", true, "with --collect: a file of such settings, one dagger.k = v per line"},
     {"priority", true, "queue priority, higher first (default 0)"},
     {"target-f1", true, "a job succeeds once an evaluation reaches this F1 (default 0: budget only)"},
     {"steps", true, "env-step budget per job (default 100000)"},
@@ -87,11 +100,24 @@ int run(int argc, char** argv) {
   if (kind == "specialist")
     sub.kind = JobKind::kSpecialist;
   else if (kind == "dagger")
-    sub.kind = JobKind::kDagger;
+    return fail(invalid_argument(
+        "--kind dagger: a dagger job needs its expert; submit the songs as specialist jobs with --collect"));
   else if (kind == "eval")
     sub.kind = JobKind::kEval;
   else
-    return fail(invalid_argument("--kind '" + kind + "': give specialist, dagger or eval"));
+    return fail(invalid_argument("--kind '" + kind + "': give specialist or eval"));
+  sub.collect = args->has("collect");
+  if (sub.collect && sub.kind != JobKind::kSpecialist)
+    return fail(invalid_argument("--collect follows specialist jobs (not --kind " + kind + ")"));
+  if ((args->has("set") || args->has("config")) && !sub.collect)
+    return fail(invalid_argument("--set and --config give the dagger jobs' settings: they go with --collect"));
+  auto config = config_from_args(*args, {[](const auto& kv) { return DaggerConfig::from_key_values(kv).status(); }});
+  if (!config.ok()) return fail(config.status());
+  for (const auto& [k, v] : *config)
+    if (k.rfind("dagger.", 0) != 0 || k == "dagger.expert_job")
+      return fail(invalid_argument("--set " + k + ": a queue's settings are dagger.* keys (not dagger.expert_job: " +
+                                   "each dagger job's expert is its clip's specialist)"));
+  sub.config = config->empty() ? std::string() : format_key_values(*config);
   sub.priority = static_cast<int32_t>(*priority);
   sub.target_f1 = static_cast<float>(*target);
   sub.step_budget = static_cast<uint64_t>(*steps);

@@ -275,6 +275,121 @@ TEST(SchedulerDaemon, ActorsAreSpreadOverRunningJobsAndMovedWhenOneEndsAndCancel
   fs::remove_all(dir);
 }
 
+// Collection after training with the workers' own lease client: a queue submitted with --collect
+// has a dagger job per specialist; a collector is assigned to a running dagger job and never to a
+// specialist, an actor never to a dagger job; the dagger job's grant names its expert; a specialist
+// below the queue's floor skips its dagger job, with the reason in status and telemetry.
+std::unique_ptr<scheduler::LeaseClient> client_for(Bus& bus, const std::string& id, WorkerRole role,
+                                                   std::vector<JobKind> kinds) {
+  scheduler::LeaseClientOptions o;
+  o.worker_id = id + "-" + std::to_string(getpid());
+  o.role = role;
+  o.kinds = std::move(kinds);
+  o.host = "test";
+  o.request_every_s = 0.3;
+  auto c = scheduler::LeaseClient::create(bus, o);
+  EXPECT_TRUE(c.ok()) << c.status().message();
+  return std::move(c).value();
+}
+
+TEST(SchedulerDaemon, CollectorsFeedDaggerJobsAndActorsSpecialistsOnly) {
+  const std::string dir = temp_dir(), db = dir + "/db";
+  ChildProcess sched = spawn({"scheduler", "--db", db, "--lease", "6", "--expire-every", "0.2"}, false);
+  Outcome sub = run({"submit", "--builtin", "twinkle", "--builtin", "middle_c", "--steps", "1000", "--collect", "--set",
+                     "dagger.min_expert_f1=0.5,dagger.max_trajectories=9", "--json"});
+  ASSERT_EQ(sub.code, 0) << sub.out;
+  EXPECT_NE(sub.out.find("\"jobs_created\":4"), std::string::npos) << sub.out;
+  const std::string q = field(sub.out, "queue_id");
+  auto bus = testing::open_bus(Vendor::kCyclone, "daemon-test-collect");
+  ASSERT_NE(bus, nullptr);
+  std::mutex mu;
+  std::optional<SchedulerTelemetry> telemetry;
+  auto tsub = bus->subscribe<SchedulerTelemetry>(topics::kSchedulerTelemetry, [&](const SchedulerTelemetry& t) {
+    std::lock_guard lock(mu);
+    telemetry = t;
+  });
+  ASSERT_TRUE(tsub.ok());
+  auto within = [](std::chrono::seconds s) {
+    return [s, start = std::chrono::steady_clock::now()] { return std::chrono::steady_clock::now() - start > s; };
+  };
+  auto specialist_learner = client_for(*bus, "learner-s", WorkerRole::kLearner, {JobKind::kSpecialist});
+  auto student_learner = client_for(*bus, "learner-d", WorkerRole::kLearner, {JobKind::kDagger});
+  auto collector = client_for(*bus, "collector", WorkerRole::kCollector, {JobKind::kDagger});
+  auto actor = client_for(*bus, "actor", WorkerRole::kActor, {JobKind::kSpecialist});
+
+  auto spec = specialist_learner->acquire(within(30s));
+  ASSERT_TRUE(spec) << "no specialist grant";
+  EXPECT_EQ(spec->kind, JobKind::kSpecialist);
+  EXPECT_EQ(spec->config.find("dagger."), std::string::npos) << spec->config;
+  // Only a specialist runs: no dagger job to grant, nothing for the collector.
+  EXPECT_FALSE(student_learner->acquire(within(2s))) << "a dagger job granted before its specialist succeeded";
+  EXPECT_FALSE(collector->acquire(within(2s))) << "a collector was put on a specialist job";
+  auto fed = actor->acquire(within(15s));
+  ASSERT_TRUE(fed);
+  EXPECT_EQ(fed->job_id, spec->job_id);
+
+  // The specialist succeeds above the queue's floor: its dagger job is granted, naming the expert.
+  specialist_learner->report(1000, 0.8f, 2);
+  ASSERT_TRUE(specialist_learner->finish(JobOutcome::kSucceeded, "", 0.8f, 1000, 2).ok());
+  auto dagger = student_learner->acquire(within(30s));
+  ASSERT_TRUE(dagger) << "no dagger grant after the specialist succeeded";
+  EXPECT_EQ(dagger->kind, JobKind::kDagger);
+  EXPECT_EQ(dagger->clip_spec, spec->clip_spec);
+  EXPECT_NE(dagger->config.find("dagger.expert_job = " + spec->job_id + "\n"), std::string::npos) << dagger->config;
+  EXPECT_NE(dagger->config.find("learner.algorithm = bc\n"), std::string::npos) << dagger->config;
+  EXPECT_NE(dagger->config.find("dagger.max_trajectories = 9\n"), std::string::npos) << dagger->config;
+  auto collecting = collector->acquire(within(15s));
+  ASSERT_TRUE(collecting) << "the collector got no dagger job";
+  EXPECT_EQ(collecting->job_id, dagger->job_id);
+  EXPECT_EQ(collecting->role, WorkerRole::kCollector);
+  EXPECT_EQ(collecting->kind, JobKind::kDagger);
+  // The actor's job ended; the one job running is a dagger job, which it never feeds.
+  ASSERT_TRUE(wait_until([&] { return actor->lost(); }, 15000ms)) << "the actor was not moved off the ended job";
+  EXPECT_FALSE(actor->acquire(within(3s))) << "an actor was put on a dagger job";
+
+  // The other specialist runs (its actor with it) and ends below the floor: its dagger job is skipped.
+  auto spec2 = specialist_learner->acquire(within(30s));
+  ASSERT_TRUE(spec2);
+  auto fed2 = actor->acquire(within(15s));
+  ASSERT_TRUE(fed2);
+  EXPECT_EQ(fed2->job_id, spec2->job_id);
+  specialist_learner->report(1000, 0.2f, 1);
+  ASSERT_TRUE(specialist_learner->finish(JobOutcome::kSucceeded, "", 0.2f, 1000, 1).ok());
+  const std::string reason = "expert " + spec2->job_id + " F1 0.200 below dagger.min_expert_f1 0.5";
+  std::string status;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        status = run({"status", "--json"}).out;
+        return status.find("\"skipped\":1") != std::string::npos;
+      },
+      15000ms))
+      << status;
+  EXPECT_NE(status.find("\"state\":\"skipped\""), std::string::npos) << status;
+  EXPECT_NE(status.find(reason), std::string::npos) << status;
+  EXPECT_NE(status.find("\"collect\":true"), std::string::npos) << status;
+  const std::string text = run({"status", q}).out;
+  EXPECT_NE(text.find("SKIPPED"), std::string::npos) << text;
+  EXPECT_NE(text.find(reason), std::string::npos) << text;
+  const size_t row = status.find("{\"job_id\":\"" + dagger->job_id + "\"");
+  ASSERT_NE(row, std::string::npos) << status;
+  EXPECT_NE(status.substr(row, status.find('}', row) - row).find("\"collectors\":1"), std::string::npos) << status;
+  ASSERT_TRUE(wait_until(
+      [&] {
+        std::lock_guard lock(mu);
+        return telemetry && telemetry->skipped == 1 && telemetry->collectors == 1;
+      },
+      10000ms))
+      << "telemetry counts skipped jobs and collectors";
+
+  // The dagger job ends: no other dagger job runs, so the collector's lease is revoked.
+  ASSERT_TRUE(student_learner->finish(JobOutcome::kSucceeded, "", 0.7f, 500, 1).ok());
+  EXPECT_TRUE(wait_until([&] { return collector->lost(); }, 15000ms)) << "the collector was not told to stop";
+
+  sched.signal(SIGTERM);
+  EXPECT_EQ(sched.wait(15s).value_or(-1), 0);
+  fs::remove_all(dir);
+}
+
 // Placement by the learners' InsertCredit: of two running jobs, one whose learner holds its two
 // actors back while busy (saturated) gives one of them to the one whose learner waits for data
 // (starving), and the count-evening rebalance does not move it back.

@@ -19,7 +19,9 @@
 
 #include <gtest/gtest.h>
 
+#include "common/checkpoint/archive.h"
 #include "common/music/trajectory.h"
+#include "scheduler/daemon.h"
 #include "scheduler/store_internal.h"
 
 namespace pianola::scheduler {
@@ -336,8 +338,10 @@ TEST_F(StoreTest, MigratesAVersion1Database) {
     auto s = open_ok(db());
     ASSERT_TRUE(s->submit(submission("r1", {make_song("a", 2)})).ok());
   }
-  // What version 1 looked like: no staged column, no version 2 row.
-  raw_exec(db(), "ALTER TABLE queues DROP COLUMN staged; DELETE FROM schema_version WHERE version >= 2");
+  // What version 1 looked like: no staged column (nor version 4's), no version 2 row.
+  raw_exec(db(),
+           "ALTER TABLE queues DROP COLUMN staged; ALTER TABLE queues DROP COLUMN collect; "
+           "ALTER TABLE queues DROP COLUMN config; DELETE FROM schema_version WHERE version >= 2");
   auto s = open_ok(db());
   EXPECT_EQ(s->schema_version(), kSchemaVersion);
   auto jobs = s->jobs();
@@ -418,6 +422,251 @@ TEST_F(StoreTest, BelowTargetEndsTheJobAndRetryGivesAnotherBudget) {
   JobRecord again = grant_one(*s, 100, {JobKind::kSpecialist});
   EXPECT_EQ(again.job_id, j.job_id);
   EXPECT_EQ(again.checkpoint_version, 7u);
+}
+
+// ---- collection after training (dagger jobs after specialists) ---------------------------------
+
+QueueSubmission collecting(const std::string& request_id, std::vector<Song> songs, const std::string& config = "") {
+  QueueSubmission q = submission(request_id, std::move(songs));
+  q.collect = true;
+  q.config = config;
+  return q;
+}
+
+// Finishes a granted specialist with `outcome` after reporting `best_f1`.
+void end_specialist(Store& s, const JobRecord& j, float best_f1, JobOutcome outcome, const std::string& reason = "") {
+  ASSERT_TRUE(s.progress(j.lease_id, 5000, best_f1, 3).ok());
+  ASSERT_TRUE(s.finish(j.lease_id, outcome, reason).ok());
+}
+
+// A collecting queue of 3 clips (two songs): 3 specialists q-0..2 in clip order, then their dagger
+// jobs q-3..5 on the same clips, each depending on its specialist; stored in parts of 2 jobs (the
+// staged path) it is the same and invisible until its last part.
+TEST_F(StoreTest, ACollectingQueueHasADaggerJobPerSpecialistDependingOnIt) {
+  for (const uint32_t part : {1000u, 2u}) {
+    SCOPED_TRACE("parts of " + std::to_string(part));
+    auto s = open_ok(db("collect-" + std::to_string(part) + ".db"));
+    PreparedSubmission p =
+        Store::prepare(collecting("c", {make_song("a", 2), make_song("b", 1)}, "dagger.max_trajectories = 7\n"));
+    StagedSubmission progress;
+    std::optional<SubmitResult> done;
+    for (int calls = 0; !done; ++calls) {
+      ASSERT_LT(calls, 10);
+      auto r = s->submit_part(p, progress, part, 100);
+      ASSERT_TRUE(r.ok()) << r.status().message();
+      done = *r;
+      if (!done) {
+        EXPECT_TRUE(s->jobs()->empty()) << "a staged queue is invisible";
+      }
+    }
+    EXPECT_EQ(done->jobs_created, 6u);
+    auto jobs = s->jobs();
+    ASSERT_TRUE(jobs.ok());
+    ASSERT_EQ(jobs->size(), 6u);
+    const std::string q = done->queue_id;
+    for (int i = 0; i < 3; ++i) {
+      const JobRecord& spec = (*jobs)[i];
+      const JobRecord& dagger = (*jobs)[i + 3];
+      EXPECT_EQ(spec.job_id, q + "-" + std::to_string(i));
+      EXPECT_EQ(spec.kind, JobKind::kSpecialist);
+      EXPECT_TRUE(spec.depends_on.empty());
+      EXPECT_EQ(dagger.job_id, q + "-" + std::to_string(i + 3));
+      EXPECT_EQ(dagger.kind, JobKind::kDagger);
+      EXPECT_EQ(dagger.depends_on, spec.job_id);
+      EXPECT_EQ(dagger.song_id, spec.song_id);
+      EXPECT_EQ(dagger.clip_index, spec.clip_index);
+      EXPECT_EQ(dagger.clip_start_step, spec.clip_start_step);
+      EXPECT_EQ(dagger.state, kQueued);
+      EXPECT_EQ(dagger.target_f1, 0.0f);
+      EXPECT_EQ(dagger.step_budget, 7u * spec.clip_num_steps) << "the trajectory budget's steps";
+    }
+    const QueueCounts c = (*s->queue_counts())[0];
+    EXPECT_TRUE(c.collect);
+    EXPECT_EQ(c.queued, 6u);
+    EXPECT_EQ(*s->queue_config(q), "dagger.max_trajectories = 7\n");
+    // No dagger job is grantable before its specialist succeeded.
+    EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kDagger}));
+    // A repeat is the same queue, nothing new.
+    auto again = s->submit(p, 100);
+    ASSERT_TRUE(again.ok());
+    EXPECT_TRUE(again->duplicate);
+    EXPECT_EQ(s->jobs()->size(), 6u);
+  }
+}
+
+// A specialist that succeeds at or above the floor releases its dagger job, whose grant config
+// names it as the expert (with learner.algorithm = bc and the queue's dagger.* keys); one below the
+// floor skips it, with the reason; the floor is the queue's dagger.min_expert_f1 (default 0.75).
+TEST_F(StoreTest, DaggerJobIsReleasedAboveTheExpertFloorAndSkippedBelowIt) {
+  auto s = open_ok(db());
+  auto q = s->submit(collecting("c", {make_song("a", 3)}));
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  const std::string id = q->queue_id;
+  JobRecord a = grant_one(*s, 100, {JobKind::kSpecialist});
+  JobRecord b = grant_one(*s, 100, {JobKind::kSpecialist});
+  JobRecord c = grant_one(*s, 100, {JobKind::kSpecialist});
+  end_specialist(*s, a, 0.75f, JobOutcome::kSucceeded);  // at the floor: an expert
+  end_specialist(*s, b, 0.62f, JobOutcome::kSucceeded);  // below it: not one
+  auto skipped = s->job(id + "-4");
+  ASSERT_TRUE(skipped.ok());
+  EXPECT_EQ(skipped->state, kSkipped);
+  EXPECT_EQ(skipped->last_error, "expert " + id + "-1 F1 0.620 below dagger.min_expert_f1 0.75");
+  ASSERT_EQ(skipped->errors.size(), 1u);
+  EXPECT_EQ(skipped->errors[0], skipped->last_error);
+  EXPECT_EQ(s->job(id + "-5")->state, kQueued) << "c still runs: its dagger job waits";
+
+  JobRecord d = grant_one(*s, 100, {JobKind::kDagger});
+  EXPECT_EQ(d.job_id, id + "-3");
+  EXPECT_EQ(d.depends_on, a.job_id);
+  EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kDagger}));
+  auto kv = parse_key_values(job_config(d, {}), "grant");
+  ASSERT_TRUE(kv.ok()) << kv.status().message();
+  EXPECT_EQ(kv->at("dagger.expert_job"), a.job_id);
+  EXPECT_EQ(kv->at("learner.algorithm"), "bc");
+  EXPECT_EQ(kv->at("job.target_f1"), "0");
+  EXPECT_EQ(kv->at("job.step_budget"), std::to_string(d.step_budget));
+  // A specialist's grant carries its targets only.
+  EXPECT_EQ(parse_key_values(job_config(c, {}), "grant")->count("dagger.expert_job"), 0u);
+
+  const QueueCounts counts = (*s->queue_counts())[0];
+  EXPECT_EQ(counts.skipped, 1u);
+  EXPECT_EQ(counts.succeeded, 2u);
+  EXPECT_EQ(counts.leased, 2u);
+  // A skipped job is not retried by itself: its dependency is what to retry (and it succeeded).
+  const Status retry = s->retry(id + "-4");
+  EXPECT_EQ(retry.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(retry.message().find("retry its dependency " + b.job_id), std::string::npos) << retry.message();
+  EXPECT_EQ(s->cancel(id + "-4").code(), ErrorCode::kInvalidArgument);
+
+  // The queue's own floor, and its dagger.* keys in the grant.
+  auto low =
+      s->submit(collecting("low", {make_song("b", 1)}, "dagger.min_expert_f1 = 0.5\ndagger.warmup_trajectories = 2\n"));
+  ASSERT_TRUE(low.ok()) << low.status().message();
+  JobRecord e = grant_one(*s, 100, {JobKind::kSpecialist});
+  ASSERT_EQ(e.queue_id, low->queue_id);
+  end_specialist(*s, e, 0.62f, JobOutcome::kSucceeded);
+  JobRecord f = grant_one(*s, 100, {JobKind::kDagger});
+  EXPECT_EQ(f.depends_on, e.job_id);
+  auto queue_kv = parse_key_values(*s->queue_config(low->queue_id), "queue");
+  ASSERT_TRUE(queue_kv.ok());
+  auto fkv = parse_key_values(job_config(f, *queue_kv), "grant");
+  ASSERT_TRUE(fkv.ok());
+  EXPECT_EQ(fkv->at("dagger.min_expert_f1"), "0.5");
+  EXPECT_EQ(fkv->at("dagger.warmup_trajectories"), "2");
+  EXPECT_EQ(fkv->at("dagger.expert_job"), e.job_id);
+}
+
+// A specialist that ends below its target, fails (max_attempts) or is cancelled never becomes an
+// expert: its dagger job is skipped with that reason. Retrying the specialist queues its dagger job
+// again, waiting for it.
+TEST_F(StoreTest, DaggerJobOfAFailedBelowTargetOrCancelledSpecialistIsSkipped) {
+  auto s = open_ok(db(), {.max_attempts = 1});
+  auto q = s->submit(collecting("c", {make_song("a", 3)}));
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  const std::string id = q->queue_id;
+  JobRecord below = grant_one(*s, 100, {JobKind::kSpecialist});
+  JobRecord failed = grant_one(*s, 100, {JobKind::kSpecialist});
+  end_specialist(*s, below, 0.9f, JobOutcome::kBelowTarget, "best eval F1 0.350 < target 0.900");
+  end_specialist(*s, failed, 0.9f, JobOutcome::kFailed, "diverged");
+  ASSERT_TRUE(s->cancel(id + "-2").ok());
+  for (const auto& [dagger, what] :
+       {std::pair{id + "-3", id + "-0 ended below_target"}, std::pair{id + "-4", id + "-1 ended failed"},
+        std::pair{id + "-5", id + "-2 ended cancelled"}}) {
+    auto j = s->job(dagger);
+    ASSERT_TRUE(j.ok());
+    EXPECT_EQ(j->state, kSkipped) << dagger;
+    EXPECT_EQ(j->last_error.rfind("expert " + what, 0), 0u) << j->last_error;
+  }
+  EXPECT_NE(s->job(id + "-3")->last_error.find("0.350 < target 0.900"), std::string::npos);
+  EXPECT_NE(s->job(id + "-4")->last_error.find("diverged"), std::string::npos);
+  EXPECT_TRUE(nothing_to_grant(*s));
+  EXPECT_EQ((*s->queue_counts())[0].skipped, 3u);
+
+  // Retry one specialist: it and its dagger job are queued again; the dagger job waits for it.
+  ASSERT_TRUE(s->retry(below.job_id).ok());
+  EXPECT_EQ(s->job(id + "-3")->state, kQueued);
+  EXPECT_EQ(s->job(id + "-4")->state, kSkipped);
+  EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kDagger}));
+  JobRecord again = grant_one(*s, 100, {JobKind::kSpecialist});
+  EXPECT_EQ(again.job_id, below.job_id);
+  end_specialist(*s, again, 0.9f, JobOutcome::kSucceeded);
+  EXPECT_EQ(grant_one(*s, 100, {JobKind::kDagger}).job_id, id + "-3");
+  // Retry the queue: the other specialists and their dagger jobs.
+  ASSERT_TRUE(s->retry(id).ok());
+  EXPECT_EQ(s->job(id + "-4")->state, kQueued);
+  EXPECT_EQ(s->job(id + "-5")->state, kQueued);
+  EXPECT_EQ((*s->queue_counts())[0].skipped, 0u);
+}
+
+TEST_F(StoreTest, CollectSubmissionsAreChecked) {
+  auto s = open_ok(db());
+  auto refused = [&](QueueSubmission q, const std::string& what) {
+    auto r = s->submit(q);
+    EXPECT_FALSE(r.ok()) << what;
+    EXPECT_EQ(r.status().code(), ErrorCode::kInvalidArgument);
+    EXPECT_NE(r.status().message().find(what), std::string::npos) << r.status().message();
+  };
+  refused(submission("d", {make_song("a", 1)}, 0, JobKind::kDagger), "a dagger job needs its expert");
+  QueueSubmission eval = submission("e", {make_song("a", 1)}, 0, JobKind::kEval);
+  eval.collect = true;
+  refused(eval, "collect follows specialist jobs");
+  QueueSubmission no_collect = submission("n", {make_song("a", 1)});
+  no_collect.config = "dagger.max_trajectories = 3\n";
+  refused(no_collect, "a queue with collect");
+  refused(collecting("k", {make_song("a", 1)}, "droq.hidden = 3\n"), "dagger.* keys only");
+  refused(collecting("x", {make_song("a", 1)}, "dagger.expert_job = q9-0\n"), "names each dagger job's expert");
+  refused(collecting("v", {make_song("a", 1)}, "dagger.min_expert_f1 = 2\n"), "dagger.min_expert_f1");
+  refused(collecting("u", {make_song("a", 1)}, "dagger.nope = 1\n"), "dagger.nope");
+  EXPECT_TRUE(s->jobs()->empty());
+}
+
+// A version 3 database: a specialist that succeeded at F1 0.3 and a dagger job added after it
+// (NewJob) that version 3 would have granted, with an error recorded. Version 4 keeps every row,
+// its queue gets collect 0 and an empty config, and the dagger job is settled when it would be
+// granted: skipped below the default floor, not granted.
+TEST_F(StoreTest, MigratesAVersion3DatabaseKeepingRowsAndSettlingDependents) {
+  const auto migrations = store_internal::migrations();
+  ASSERT_GE(migrations.size(), 4u);
+  raw_exec(db(),
+           std::string(migrations[0].sql) + migrations[1].sql + migrations[2].sql +
+               "CREATE TABLE schema_version (version INTEGER NOT NULL PRIMARY KEY, applied_unix_s REAL);"
+               "INSERT INTO schema_version (version) VALUES (1), (2), (3);"
+               "INSERT INTO queues (seq, queue_id, request_id, client, kind, priority, target_f1, step_budget, "
+               "songs_accepted, jobs_created, created_unix_s) VALUES (1, 'q1', 'r1', 't', 0, 0, 0.9, 1000, 1, 2, 0);"
+               "INSERT INTO songs VALUES ('q1', 's1', 't', 'src', 550, x'00');"
+               "INSERT INTO clips VALUES ('q1', 's1', 0, 0, 550);"
+               "INSERT INTO jobs (seq, job_id, queue_id, kind, priority, song_id, clip_index, clip_start_step, "
+               "clip_num_steps, state, best_f1, target_f1, step_budget) "
+               "VALUES (1, 'q1-0', 'q1', 0, 0, 's1', 0, 0, 550, 'succeeded', 0.3, 0.9, 1000);"
+               "INSERT INTO jobs (seq, job_id, queue_id, kind, priority, song_id, clip_index, clip_start_step, "
+               "clip_num_steps, state, depends_on, target_f1, step_budget) "
+               "VALUES (2, 'q1-1', 'q1', 1, 0, 's1', 0, 0, 550, 'queued', 'q1-0', 0, 1000);"
+               "INSERT INTO job_errors (job_id, reason) VALUES ('q1-0', 'an old error');");
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(db().c_str(), &raw), SQLITE_OK);
+  EXPECT_NE(sqlite3_exec(raw, "UPDATE jobs SET state = 'skipped' WHERE job_id = 'q1-1'", nullptr, nullptr, nullptr),
+            SQLITE_OK)
+      << "version 3's CHECK should refuse the new state";
+  sqlite3_close(raw);
+
+  auto s = open_ok(db());
+  ASSERT_NE(s, nullptr);
+  EXPECT_EQ(s->schema_version(), kSchemaVersion);
+  auto jobs = s->jobs();
+  ASSERT_TRUE(jobs.ok()) << jobs.status().message();
+  ASSERT_EQ(jobs->size(), 2u);
+  EXPECT_EQ((*jobs)[0].state, kSucceeded);
+  EXPECT_EQ((*jobs)[0].best_f1, 0.3f);
+  ASSERT_EQ((*jobs)[0].errors.size(), 1u);
+  EXPECT_EQ((*jobs)[0].errors[0], "an old error");
+  EXPECT_EQ((*jobs)[1].depends_on, "q1-0");
+  EXPECT_EQ((*jobs)[1].state, kQueued);
+  EXPECT_FALSE((*s->queue_counts())[0].collect);
+  EXPECT_EQ(*s->queue_config("q1"), "");
+  EXPECT_TRUE(nothing_to_grant(*s, {JobKind::kDagger}));
+  auto settled = s->job("q1-1");
+  EXPECT_EQ(settled->state, kSkipped);
+  EXPECT_EQ(settled->last_error, "expert q1-0 F1 0.300 below dagger.min_expert_f1 0.75");
 }
 
 TEST_F(StoreTest, SubmitRejectsBadSubmissions) {
@@ -560,6 +809,7 @@ TEST_F(StoreTest, DependentJobWaitsForItsDependency) {
   spec = grant_one(*s);
   EXPECT_EQ(spec.job_id, q->queue_id + "-0");
   EXPECT_TRUE(nothing_to_grant(*s));
+  ASSERT_TRUE(s->progress(spec.lease_id, 1000, 0.9f, 1).ok());  // an expert above the default floor
   ASSERT_TRUE(s->finish(spec.lease_id, JobOutcome::kSucceeded, "").ok());
   JobRecord next = grant_one(*s);
   EXPECT_EQ(next.job_id, d->job_id);
