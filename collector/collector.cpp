@@ -19,4 +19,15 @@ Status run_collector(Bus& bus, const CollectorOptions& o, ShutdownSignal& shutdo
   return actor::run_actor(bus, ao, shutdown);
 }
 
+Status run_leased_collector(Bus& bus, const LeasedCollectorOptions& o, ShutdownSignal& shutdown) {
+  actor::LeasedActorOptions lo;
+  lo.actor_id = o.collector_id;
+  lo.eval_every = o.eval_every;
+  lo.job_wait_s = o.job_wait_s;
+  lo.role = WorkerRole::kCollector;
+  lo.kinds = {JobKind::kDagger};
+  lo.make_sink = [id = o.collector_id] { return std::make_shared<DaggerSink>(id); };
+  return actor::run_leased_actor(bus, lo, shutdown);
+}
+
 }  // namespace pianola::collector

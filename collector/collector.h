@@ -26,4 +26,16 @@ struct CollectorOptions {
 // without dagger.expert_job): the error says which.
 Status run_collector(Bus& bus, const CollectorOptions& options, ShutdownSignal& shutdown);
 
+// A collector that takes its jobs from the scheduler (pianola collector --scheduler): the leased
+// actor loop (actor::run_leased_actor) with role kCollector, kinds {kDagger} and a fresh DaggerSink
+// per grant. The scheduler points it at a running dagger job (the fewest collectors first) and
+// moves it when that job ends; an error of one job (its expert refused, say) is logged and it asks
+// again. Runs until shutdown.
+struct LeasedCollectorOptions {
+  std::string collector_id;
+  int eval_every = 5;      // every Nth episode evaluates the student's mean action
+  double job_wait_s = 30;  // per grant: how long to wait for the job's JobSpec before asking again
+};
+Status run_leased_collector(Bus& bus, const LeasedCollectorOptions& options, ShutdownSignal& shutdown);
+
 }  // namespace pianola::collector

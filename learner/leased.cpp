@@ -49,31 +49,39 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
   scheduler::LeaseClientOptions co;
   co.worker_id = o.learner_id;
   co.role = WorkerRole::kLearner;
-  co.kinds = {JobKind::kSpecialist};
+  co.kinds = o.kinds;
   co.host = host_name();
   auto client = scheduler::LeaseClient::create(bus, co);
   if (!client.ok()) return client.status();
   scheduler::LeaseClient& lease = **client;
   const std::string who = "learner " + o.learner_id;
-  log_line(LogLevel::kInfo, who, "asking the scheduler for specialist jobs");
+  std::string kinds;
+  for (JobKind k : o.kinds) kinds += (kinds.empty() ? "" : ", ") + std::string(kind_name(k));
+  log_line(LogLevel::kInfo, who, "asking the scheduler for jobs (" + kinds + ")");
   int64_t done_jobs = 0;
   while (!shutdown.requested() && (o.max_jobs == 0 || done_jobs < o.max_jobs)) {
     auto grant = lease.acquire([&] { return shutdown.requested(); });
     if (!grant) break;
     auto targets = scheduler::job_targets(*grant);
-    if (!targets.ok()) {
-      (void)lease.finish(JobOutcome::kFailed, targets.status().message(), 0, 0, 0);
+    auto overrides = scheduler::grant_overrides(*grant);
+    if (!targets.ok() || !overrides.ok()) {
+      (void)lease.finish(JobOutcome::kFailed, (targets.ok() ? overrides.status() : targets.status()).message(), 0, 0,
+                         0);
       continue;
     }
+    const bool dagger = grant->kind == JobKind::kDagger;
     log_line(LogLevel::kInfo, who,
-             "leased " + grant->job_id + " (lease " + grant->lease_id + ", budget " +
-                 std::to_string(targets->step_budget) + " env steps" +
+             "leased " + std::string(dagger ? "dagger job " : "") + grant->job_id + " (lease " + grant->lease_id +
+                 (dagger && overrides->count("dagger.expert_job") ? ", expert " + overrides->at("dagger.expert_job")
+                                                                  : std::string()) +
+                 ", budget " + std::to_string(targets->step_budget) + " env steps" +
                  (grant->resume_checkpoint_version ? ", resuming v" + std::to_string(grant->resume_checkpoint_version)
                                                    : std::string()) +
                  ")");
     const uint64_t have =
         ensure_checkpoint(bus, o.checkpoint_dir, grant->job_id, grant->resume_checkpoint_version, o.pull_timeout_s);
     LearnerOptions lo;
+    lo.kind = dagger ? JobKind::kDagger : JobKind::kSpecialist;
     lo.job_id = grant->job_id;
     lo.learner_id = o.learner_id;
     lo.song = grant->song_spec;
@@ -88,9 +96,11 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
     lo.keep_checkpoints = o.keep_checkpoints;
     lo.save_replay = o.save_replay;
     lo.config = o.config;
+    for (const auto& [k, v] : *overrides) lo.config[k] = v;  // the grant's keys win
     lo.state_dim = o.state_dim;
     lo.action_dim = o.action_dim;
     lo.stop = [&] { return lease.lost(); };
+    // best_eval_f1: a dagger job's is its student's (the collectors' evaluation episodes).
     lo.on_progress = [&](const LearnerProgress& p) { lease.report(p.env_steps, p.best_eval_f1, p.checkpoint_version); };
     lease.report(0, 0, have);
     auto report = run_learner(bus, lo, shutdown);
@@ -105,13 +115,21 @@ Status run_leased_learner(Bus& bus, const LeasedLearnerOptions& o, ShutdownSigna
       continue;
     }
     const auto& r = *report;
-    const float f1 = static_cast<float>(std::max(0.0, r.best_eval_f1));
+    const float f1 = r.dagger ? std::max(r.best_student_eval_f1, static_cast<float>(std::max(0.0, r.best_eval_f1)))
+                              : static_cast<float>(std::max(0.0, r.best_eval_f1));
     if (r.reached_target || r.budget_spent) {
       ++done_jobs;
       // A budget spent below the target is not a success (a job with no target succeeds on its budget).
-      const bool below = !r.reached_target && lo.target_f1 > 0;
-      char why[128] = "";
-      if (below)
+      const bool below = std::string(run_outcome(r)) == "below_target";
+      char why[256] = "";
+      if (below && r.dagger)
+        std::snprintf(why, sizeof why,
+                      "student best return %.2f (target %.2f), best eval F1 %.3f (target %.3f; expert %.3f) after %llu "
+                      "trajectories",
+                      r.best_student_return, r.target_return, static_cast<double>(r.best_student_eval_f1),
+                      r.target_f1_dagger, static_cast<double>(r.expert_f1),
+                      static_cast<unsigned long long>(r.trajectories));
+      else if (below)
         std::snprintf(why, sizeof why, "best eval F1 %.3f < target %.3f after %llu env steps", f1, lo.target_f1,
                       static_cast<unsigned long long>(r.env_steps));
       if (Status st = lease.finish(below ? JobOutcome::kBelowTarget : JobOutcome::kSucceeded, why, f1, r.env_steps,

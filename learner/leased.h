@@ -1,7 +1,13 @@
-// A learner that takes its jobs from the scheduler: it asks for a specialist lease, resumes the
-// job's checkpoint (from its own checkpoint directory or, when another node wrote it, pulled over
-// DDS), trains it with run_learner while its LeaseClient heartbeats the progress, reports the
-// result, and asks for the next job. A revoked lease stops the job at the next update; shutdown
+// A learner that takes its jobs from the scheduler: it asks for a lease of the kinds it takes
+// (specialist and dagger jobs by default), resumes the job's checkpoint (from its own checkpoint
+// directory or, when another node wrote it, pulled over DDS), trains it with run_learner while its
+// LeaseClient heartbeats the progress, reports the result, and asks for the next job.
+//
+// A dagger job's grant carries dagger.expert_job, learner.algorithm = bc and its queue's dagger.*
+// keys: they are merged over the learner's own config (the grant wins) and the job runs with kind
+// kDagger (a student trained by behaviour cloning on the collectors' steps). Its progress and
+// result report the student's best evaluation F1; a job that spent its trajectory budget without
+// reaching its targets ends below_target. A revoked lease stops the job at the next update; shutdown
 // checkpoints and gives the lease back (OUTCOME_RELEASED) so that the job resumes at once elsewhere.
 #pragma once
 
@@ -9,6 +15,7 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "common/dds/bus.h"
 #include "common/shutdown.h"
@@ -20,8 +27,9 @@ namespace pianola::learner {
 struct LeasedLearnerOptions {
   std::string learner_id;                     // the worker id, e.g. "learner@host:pid"
   std::string checkpoint_dir;                 // <dir>/<job>/v<version>.pnl, as run_learner
-  std::map<std::string, std::string> config;  // droq.*, scene.*, task.* keys for every job
-  int state_dim = 0, action_dim = 0;          // the transition sizes its config's hand gives (LearnerOptions)
+  std::map<std::string, std::string> config;  // droq.*, bc.*, dagger.*, scene.*, task.* keys for every job
+  std::vector<JobKind> kinds = {JobKind::kSpecialist, JobKind::kDagger};  // the kinds it asks for
+  int state_dim = 0, action_dim = 0;  // the transition sizes its config's hand gives (LearnerOptions)
   double checkpoint_every_s = 30;
   int publish_every_updates = 50;
   uint32_t max_policy_lag = 50;

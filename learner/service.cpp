@@ -543,6 +543,8 @@ void LearnerService::report_progress(uint64_t env_steps) const {
   LearnerProgress p;
   p.env_steps = env_steps;
   p.best_eval_f1 = static_cast<float>(std::max(0.0, eval_.snapshot().best_eval_f1));
+  // A dagger job's evaluation episodes are its student's; the tracker keeps their best across resumes.
+  if (dagger_) p.best_eval_f1 = std::max(p.best_eval_f1, dagger_->snapshot().best_student_eval_f1);
   p.checkpoint_version = report_.checkpoint_version;
   o_.on_progress(p);
 }

@@ -55,7 +55,8 @@ struct LearnerOptions {
 // What a learner has done so far (LearnerOptions::on_progress).
 struct LearnerProgress {
   uint64_t env_steps = 0;           // cumulative over resumes
-  float best_eval_f1 = 0;           // best evaluation F1 seen by this run (0 before the first)
+  float best_eval_f1 = 0;           // best evaluation F1 seen by this run (0 before the first); a
+                                    // dagger job's: its student's, kept across resumes
   uint64_t checkpoint_version = 0;  // newest checkpoint written or resumed (0: none)
 };
 

@@ -502,13 +502,13 @@ Status run_actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown
 Status run_leased_actor(Bus& bus, const LeasedActorOptions& o, ShutdownSignal& shutdown) {
   scheduler::LeaseClientOptions co;
   co.worker_id = o.actor_id;
-  co.role = WorkerRole::kActor;
-  co.kinds = {JobKind::kSpecialist};
+  co.role = o.role;
+  co.kinds = o.kinds;
   co.host = host_name();
   auto client = scheduler::LeaseClient::create(bus, co);
   if (!client.ok()) return client.status();
   scheduler::LeaseClient& lease = **client;
-  const std::string who = "actor " + o.actor_id;
+  const std::string who = std::string(role_name(o.role)) + " " + o.actor_id;
   log_line(LogLevel::kInfo, who, "asking the scheduler for a job to feed");
   while (!shutdown.requested()) {
     auto grant = lease.acquire([&] { return shutdown.requested(); });
@@ -520,6 +520,7 @@ Status run_leased_actor(Bus& bus, const LeasedActorOptions& o, ShutdownSignal& s
     ao.eval_every = o.eval_every;
     ao.job_wait_s = o.job_wait_s;
     ao.stop = [&] { return lease.lost(); };
+    if (o.make_sink) ao.sink = o.make_sink();
     const Status st = run_actor(bus, ao, shutdown);
     if (!st.ok() && !lease.lost()) {
       log_line(LogLevel::kWarn, who, grant->job_id + ": " + st.message() + "; asking again");

@@ -22,6 +22,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "actors/worker/sink.h"
 #include "common/dds/bus.h"
@@ -48,13 +49,19 @@ struct ActorOptions {
 // hand cannot be built). Logs progress to stderr.
 Status run_actor(Bus& bus, const ActorOptions& options, ShutdownSignal& shutdown);
 
-// An actor that takes its job from the scheduler (pianola actor --scheduler): asks for an actor
-// lease, runs run_actor on the granted job until the scheduler moves it to another job (a new grant)
-// or revokes the lease, and asks again. Heartbeats come from its LeaseClient's own thread.
+// An actor that takes its job from the scheduler (pianola actor --scheduler): asks for a lease of
+// its role, runs run_actor on the granted job until the scheduler moves it to another job (a new
+// grant) or revokes the lease, and asks again. Heartbeats come from its LeaseClient's own thread.
+// A DAgger collector (collector/, pianola collector --scheduler) is this loop with role kCollector,
+// kinds {kDagger} and a sink factory.
 struct LeasedActorOptions {
   std::string actor_id;
-  int eval_every = 5;      // every Nth episode evaluates (the learner's target F1 needs evaluations)
-  double job_wait_s = 30;  // per grant: how long to wait for the job's JobSpec before asking again
+  int eval_every = 5;                    // every Nth episode evaluates (the learner's target F1 needs evaluations)
+  double job_wait_s = 30;                // per grant: how long to wait for the job's JobSpec before asking again
+  WorkerRole role = WorkerRole::kActor;  // kActor, or kCollector
+  std::vector<JobKind> kinds = {JobKind::kSpecialist};  // the kinds it asks for (its role's)
+  // Optional: a fresh sink per grant (ActorOptions::sink); absent: a plain actor's transitions.
+  std::function<std::shared_ptr<EpisodeSink>()> make_sink;
 };
 Status run_leased_actor(Bus& bus, const LeasedActorOptions& options, ShutdownSignal& shutdown);
 

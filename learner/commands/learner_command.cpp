@@ -1,8 +1,11 @@
 // `pianola learner`: one specialist learner process (in the pianola-learner binary, the only one that
 // links libtorch).
+#include <algorithm>
 #include <cstdio>
 #include <map>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "actors/env/config.h"
 #include "actors/env/task.h"
@@ -26,8 +29,8 @@ constexpr const char* kUsage =
     "                       [--checkpoint-every S] [--publish-every N] [--max-policy-lag N] [--no-replay-file]\n"
     "                       [--expert-job ID] [DDS flags]\n"
     "\n"
-    "       pianola learner --scheduler --out DIR [--jobs N] [--config FILE] [--set k=v,...] [--no-replay-file]\n"
-    "                       [DDS flags]\n"
+    "       pianola learner --scheduler --out DIR [--kinds specialist,dagger] [--jobs N] [--config FILE]\n"
+    "                       [--set k=v,...] [--no-replay-file] [DDS flags]\n"
     "\n"
     "Trains one specialist on one clip from the transitions `pianola actor --job ID` processes\n"
     "publish, with DroQ unless --set learner.algorithm=NAME names another learning algorithm.\n"
@@ -45,7 +48,9 @@ constexpr const char* kUsage =
     "With --scheduler it takes jobs from `pianola scheduler` instead, one after another (song, clip,\n"
     "seed, budget and target come with each lease; a resumed job's checkpoint is pulled over DDS when\n"
     "DIR lacks it), printing one JSON report line per finished job. Ctrl-C checkpoints and gives the\n"
-    "job back to the scheduler.\n";
+    "job back to the scheduler. It takes specialist and dagger jobs unless --kinds says: a dagger job's\n"
+    "lease names its expert and brings learner.algorithm = bc and its queue's dagger.* keys, which win\n"
+    "over --set.\n";
 
 void print_report(const std::string& job, const learner::LearnerReport& r, bool stopped) {
   std::printf(
@@ -96,6 +101,24 @@ Result<env::TransitionDims> job_dims(const std::map<std::string, std::string>& c
   return env::transition_dims(settings->scene);
 }
 
+// --kinds: a comma-separated list of specialist and dagger (default both).
+Result<std::vector<JobKind>> kinds_from_args(const Args& args) {
+  std::vector<JobKind> out;
+  std::stringstream ss(args.get_or("kinds", "specialist,dagger"));
+  for (std::string k; std::getline(ss, k, ',');) {
+    JobKind kind;
+    if (k == "specialist")
+      kind = JobKind::kSpecialist;
+    else if (k == "dagger")
+      kind = JobKind::kDagger;
+    else
+      return invalid_argument("--kinds: '" + k + "' is not a kind a learner runs (give specialist, dagger or both)");
+    if (std::find(out.begin(), out.end(), kind) == out.end()) out.push_back(kind);
+  }
+  if (out.empty()) return invalid_argument("--kinds is empty (give specialist, dagger or both)");
+  return out;
+}
+
 // --scheduler: jobs come from the scheduler; the flags give what every job shares.
 int run_scheduled(const Args& args) {
   for (const char* per_job : {"song", "builtin", "clip", "job", "steps", "updates", "target-f1", "seed"})
@@ -108,9 +131,11 @@ int run_scheduled(const Args& args) {
   auto lag = args.get_int("max-policy-lag", 50, 1, 1000000);
   auto ckpt = args.get_double("checkpoint-every", 30);
   auto jobs = args.get_int("jobs", 0, 0, 1LL << 40);
-  for (const Status& st : {publish.status(), lag.status(), ckpt.status(), jobs.status()})
+  auto kinds = kinds_from_args(args);
+  for (const Status& st : {publish.status(), lag.status(), ckpt.status(), jobs.status(), kinds.status()})
     if (!st.ok()) return fail(st);
   learner::LeasedLearnerOptions o;
+  o.kinds = std::move(kinds).value();
   o.learner_id = process_id("learner");
   o.checkpoint_dir = *args.get("out");
   o.config = std::move(config).value();
@@ -141,6 +166,7 @@ int learner_command_main(int argc, char** argv) {
       {"max-policy-lag", true, "drop transitions from weights older than this many versions (default 50)"},
       {"scheduler", false, "take jobs from the scheduler (song, clip, budget come with each lease)"},
       {"jobs", true, "with --scheduler: exit after N finished jobs (default 0: until stopped)"},
+      {"kinds", true, "with --scheduler: the job kinds it takes, specialist,dagger (default both)"},
       {"no-replay-file", false, "do not save the replay buffer beside checkpoints nor restore it on resume"},
       {"expert-job", true, "a dagger job: train a student from collectors, with the specialist ID as expert"},
   });
@@ -149,6 +175,7 @@ int learner_command_main(int argc, char** argv) {
   const Args* args = &std::get<Args>(parsed);
   if (!args->has("out")) return fail(invalid_argument("--out DIR is required"));
   if (args->has("scheduler")) return run_scheduled(*args);
+  if (args->has("kinds")) return fail(invalid_argument("--kinds goes with --scheduler"));
   auto song = song_from_args(*args);
   if (!song.ok()) return fail(song.status());
   auto config = config_from_args(*args, job_config_checks());
