@@ -6,5 +6,5 @@
 add_library(pianola_fleet STATIC up_command.cpp agent_command.cpp train_command.cpp config_checks.cpp supervisor.cpp monitor.cpp
                                   monitor_command.cpp)
 target_link_libraries(pianola_fleet PUBLIC pianola_cli PRIVATE pianola_dds pianola_music pianola_scheduling pianola_env
-                      pianola_droq_config pianola_warnings)
+                      pianola_droq_config pianola_checkpoint pianola_warnings)
 add_subdirectory(bench)  # pianola_fleet_bench: pianola bench fleet | join

@@ -21,19 +21,20 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr const char* kUsage =
-    "usage: pianola agent [--actors N] [--learners N --out DIR] [--log-dir DIR] [--name NAME]\n"
-    "                     [--eval-every N] [--set k=v,...] [DDS flags]\n"
+    "usage: pianola agent [--actors N] [--collectors N] [--learners N --out DIR] [--log-dir DIR]\n"
+    "                     [--name NAME] [--eval-every N] [--set k=v,...] [DDS flags]\n"
     "\n"
-    "Runs N `pianola actor --scheduler` (default: one per core, minus the learners) and M `pianola\n"
-    "learner --scheduler --out DIR` processes on this node, restarting any that exits (with a back-off\n"
-    "for one that keeps dying), until SIGTERM or Ctrl-C stops them all. Children log to --log-dir\n"
-    "(default: this process's stderr).\n";
+    "Runs N `pianola actor --scheduler` (default: one per core, minus the learners), C `pianola\n"
+    "collector --scheduler` (default 0) and M `pianola learner --scheduler --out DIR` processes on this\n"
+    "node, restarting any that exits (with a back-off for one that keeps dying), until SIGTERM or\n"
+    "Ctrl-C stops them all. Children log to --log-dir (default: this process's stderr).\n";
 
 int fail(const Status& st) { return command_failure("agent", st); }
 
 int run(int argc, char** argv) {
   const std::vector<FlagSpec> flags = {
       {"actors", true, "actor processes (default: cores - learners, at least 1; 0 for a learner-only node)"},
+      {"collectors", true, "DAgger collector processes for dagger jobs (default 0)"},
       {"learners", true, "learner processes (default 0)"},
       {"out", true, "learners' checkpoint directory (required with --learners)"},
       {"log-dir", true, "one log file per child here (default: inherit stderr)"},
@@ -50,10 +51,12 @@ int run(int argc, char** argv) {
   auto nlearners = args->get_int("learners", 0, 0, 256);
   if (!nlearners.ok()) return fail(nlearners.status());
   auto nactors = args->get_int("actors", std::max(1LL, cores - *nlearners), 0, 4096);
+  auto ncollectors = args->get_int("collectors", 0, 0, 4096);
   auto eval_every = args->get_int("eval-every", 5, 0, 1000000);
-  for (const Status& st : {nactors.status(), eval_every.status()})
+  for (const Status& st : {nactors.status(), ncollectors.status(), eval_every.status()})
     if (!st.ok()) return fail(st);
-  if (*nactors + *nlearners == 0) return fail(invalid_argument("nothing to run: --actors 0 and no --learners"));
+  if (*nactors + *ncollectors + *nlearners == 0)
+    return fail(invalid_argument("nothing to run: --actors 0 and no --collectors or --learners"));
   // The learners' settings, checked before any child starts (each would refuse them, in a restart loop).
   if (*nlearners > 0)
     if (auto config = config_from_args(*args, job_config_checks()); !config.ok()) return fail(config.status());
@@ -83,9 +86,14 @@ int run(int argc, char** argv) {
   for (long long i = 0; i < *nactors; ++i)
     add("actor-" + std::to_string(i), {"actor", "--scheduler", "--actor-id", name + "/actor-" + std::to_string(i),
                                        "--eval-every", std::to_string(*eval_every)});
+  for (long long i = 0; i < *ncollectors; ++i)
+    add("collector-" + std::to_string(i),
+        {"collector", "--scheduler", "--collector-id", name + "/collector-" + std::to_string(i), "--eval-every",
+         std::to_string(*eval_every)});
   ShutdownSignal shutdown;
   if (Status st = fleet.start_all(); !st.ok()) return fail(st);
-  std::fprintf(stderr, "pianola agent: %lld actor(s), %lld learner(s) on %s\n", *nactors, *nlearners, name.c_str());
+  std::fprintf(stderr, "pianola agent: %lld actor(s), %lld collector(s), %lld learner(s) on %s\n", *nactors,
+               *ncollectors, *nlearners, name.c_str());
   while (!shutdown.wait_for(std::chrono::milliseconds(500))) fleet.poll();
   std::fprintf(stderr, "pianola agent: stopping %zu child(ren)\n", fleet.running());
   fleet.stop_all();

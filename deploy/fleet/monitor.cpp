@@ -174,12 +174,13 @@ std::string MonitorModel::render(const MonitorView& view, double now) {
   // The scheduler.
   if (scheduler_ && now - scheduler_seen_ < kStaleS) {
     const auto& s = *scheduler_;
-    std::snprintf(line, sizeof line,
-                  "scheduler %s: %u queue(s), jobs %u queued, %u running, %u succeeded, %u below target, %u failed, "
-                  "%u cancelled | %u workers, %u actors placed | %llu grants, %llu expired\n",
-                  s.scheduler_id.c_str(), s.queues, s.queued, s.leased, s.succeeded, s.below_target, s.failed,
-                  s.cancelled, s.workers, s.actors, static_cast<unsigned long long>(s.grants),
-                  static_cast<unsigned long long>(s.expirations));
+    std::snprintf(
+        line, sizeof line,
+        "scheduler %s: %u queue(s), jobs %u queued, %u running, %u succeeded, %u below target, %u failed, "
+        "%u cancelled, %u skipped | %u workers, %u actors, %u collectors placed | %llu grants, %llu expired\n",
+        s.scheduler_id.c_str(), s.queues, s.queued, s.leased, s.succeeded, s.below_target, s.failed, s.cancelled,
+        s.skipped, s.workers, s.actors, s.collectors, static_cast<unsigned long long>(s.grants),
+        static_cast<unsigned long long>(s.expirations));
   } else {
     std::snprintf(line, sizeof line, "scheduler: %s\n",
                   scheduler_ ? "not heard from for a while (stale)" : "none heard from (jobs run without one?)");

@@ -15,6 +15,7 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "common/checkpoint/archive.h"
 #include "common/cli/args.h"
 #include "common/cli/job_args.h"
 #include "common/dds/bus.h"
@@ -37,14 +38,20 @@ using Clock = std::chrono::steady_clock;
 
 constexpr const char* kUsage =
     "usage: pianola up [--out DIR] [--songs NAME,...] [--steps S] [--target-f1 X] [--learners N]\n"
-    "                  [--actors N] [--set k=v,...] [--config FILE] [--lease S] [DDS flags]\n"
+    "                  [--actors N] [--collect [--collectors N]] [--set k=v,...] [--config FILE] [--lease S]\n"
+    "                  [DDS flags]\n"
     "\n"
     "Runs the pipeline on this machine: `pianola scheduler` (database DIR/scheduler.db), a checkpoint\n"
     "store (`pianola ckpt serve DIR/checkpoints`), N learners and M actors taking their work from the\n"
     "scheduler, all supervised (a child that dies is restarted). Submits the built-in songs as one\n"
     "queue and prints progress every 2 s until every job has finished. Ctrl-C stops everything cleanly\n"
     "(learners checkpoint and give their jobs back); running it again with the same DIR resumes.\n"
-    "Children's logs go to DIR/logs/.\n";
+    "Children's logs go to DIR/logs/.\n"
+    "\n"
+    "With --collect the queue asks for DAgger collection after training (pianola submit --collect):\n"
+    "N collectors (`pianola collector --scheduler`, default 1) and a recorder (`pianola dataset record\n"
+    "DIR/dataset`) join, each clip's dagger job runs once its specialist succeeded at or above\n"
+    "dagger.min_expert_f1, and the dagger.* keys of --set/--config are the queue's.\n";
 
 int fail(const Status& st) { return command_failure("up", st); }
 
@@ -62,6 +69,8 @@ int run(int argc, char** argv) {
       {"target-f1", true, "a job succeeds once an evaluation reaches this F1 (default 0.8; 0: on its budget)"},
       {"learners", true, "learner processes (default 1)"},
       {"actors", true, "actor processes (default: cores - learners, at least 1)"},
+      {"collect", false, "DAgger collection after training: a dagger job per clip, collectors and a recorder"},
+      {"collectors", true, "with --collect: collector processes (default 1)"},
       {"set", true, "learner/task settings, k=v,... (droq.*, scene.*, task.*)"},
       {"config", true, "a file of such settings, one k = v per line"},
       {"lease", true, "lease timeout in seconds (default 30)"},
@@ -83,16 +92,25 @@ int run(int argc, char** argv) {
     if (!st.ok()) return fail(st);
   auto nactors = args->get_int("actors", std::max(1LL, cores - *nlearners), 1, 4096);
   if (!nactors.ok()) return fail(nactors.status());
+  const bool collect = args->has("collect");
+  if (args->has("collectors") && !collect) return fail(invalid_argument("--collectors goes with --collect"));
+  auto ncollectors = args->get_int("collectors", 1, 1, 4096);
+  if (!ncollectors.ok()) return fail(ncollectors.status());
+  const long long collecting = collect ? *ncollectors + 1 : 0;  // the collectors and the recorder
   if (!(*target >= 0 && *target <= 1)) return fail(invalid_argument("--target-f1 must be in [0, 1]"));
   // Every child is a DDS participant on this host, and so are `up` itself and a monitor or two.
-  const int participants = static_cast<int>(*nlearners + *nactors) + 2 + 4;
+  const int participants = static_cast<int>(*nlearners + *nactors + collecting) + 2 + 4;
   if (participants > BusOptions{}.max_participants_per_host)
-    return fail(invalid_argument("--learners + --actors: " + std::to_string(participants) +
+    return fail(invalid_argument("--learners + --actors (+ --collectors): " + std::to_string(participants) +
                                  " DDS participants on one host and domain; at most " +
                                  std::to_string(BusOptions{}.max_participants_per_host) +
                                  " fit (run more on other hosts, see deploy/CLUSTER.md)"));
   if (!(*lease >= 2)) return fail(invalid_argument("--lease must be at least 2 s"));
-  if (auto config = config_from_args(*args, job_config_checks()); !config.ok()) return fail(config.status());
+  auto config = config_from_args(*args, job_config_checks());
+  if (!config.ok()) return fail(config.status());
+  std::map<std::string, std::string> dagger_keys;  // the queue's config with --collect
+  for (const auto& [k, v] : *config)
+    if (k.rfind("dagger.", 0) == 0 && k != "dagger.expert_job") dagger_keys[k] = v;
 
   // The song set.
   std::vector<Song> songs;
@@ -144,6 +162,13 @@ int run(int argc, char** argv) {
   for (long long i = 0; i < *nactors; ++i)
     add("actor-" + std::to_string(i), {"actor", "--scheduler", "--actor-id", "actor-" + std::to_string(i) + "@" + host},
         1);
+  if (collect) {
+    // The recorder is a service (tier 0): it outlives the collectors, which resend what it missed.
+    add("recorder", {"dataset", "record", (out / "dataset").string()}, 0);
+    for (long long i = 0; i < *ncollectors; ++i)
+      add("collector-" + std::to_string(i),
+          {"collector", "--scheduler", "--collector-id", "collector-" + std::to_string(i) + "@" + host}, 1);
+  }
 
   ShutdownSignal shutdown;
   BusOptions mine = bo;
@@ -164,9 +189,10 @@ int run(int argc, char** argv) {
 
   // Start order: the scheduler and the store first, so that workers find them.
   if (Status st = fleet.start_all(); !st.ok()) return fail(st);
-  std::fprintf(stderr,
-               "pianola up: scheduler, checkpoint store, %lld learner(s), %lld actor(s) on domain %u; logs in %s\n",
-               *nlearners, *nactors, bo.domain, (out / "logs").string().c_str());
+  std::fprintf(
+      stderr, "pianola up: scheduler, checkpoint store, %lld learner(s), %lld actor(s)%s on domain %u; logs in %s\n",
+      *nlearners, *nactors, collect ? (", " + std::to_string(*ncollectors) + " collector(s), a recorder").c_str() : "",
+      bo.domain, (out / "logs").string().c_str());
 
   // The submission: its request id is a hash of what is submitted, so a rerun is the same queue.
   QueueSubmission sub;
@@ -175,10 +201,13 @@ int run(int argc, char** argv) {
   sub.target_f1 = static_cast<float>(*target);
   sub.step_budget = static_cast<uint64_t>(*steps);
   sub.songs = songs;
+  sub.collect = collect;
+  if (collect && !dagger_keys.empty()) sub.config = format_key_values(dagger_keys);
   Fnv1a64 h;
   for (const auto& s : songs) h.add(s.song_id);
   h.add(std::to_string(sub.step_budget));
   h.add(std::to_string(sub.target_f1));
+  if (collect) h.add("collect\n" + sub.config);  // (without --collect: the same id as before it existed)
   char rid[40];
   std::snprintf(rid, sizeof rid, "up-%016llx", static_cast<unsigned long long>(h.value()));
   sub.request_id = rid;
@@ -215,7 +244,8 @@ int run(int argc, char** argv) {
     const uint64_t failed = scheduler::status_number(last_body, "failed").value_or(0);
     const uint64_t cancelled = scheduler::status_number(last_body, "cancelled").value_or(0);
     const uint64_t below = scheduler::status_number(last_body, "below_target").value_or(0);
-    const uint64_t total = queued + leased + succeeded + below + failed + cancelled;
+    const uint64_t skipped = scheduler::status_number(last_body, "skipped").value_or(0);
+    const uint64_t total = queued + leased + succeeded + below + failed + cancelled + skipped;
     std::string running;
     double actor_rate = 0;
     size_t actors_seen = 0;
@@ -235,12 +265,13 @@ int run(int argc, char** argv) {
     }
     std::fprintf(
         stderr,
-        "[%4.0fs] jobs %llu/%llu done (%llu succeeded, %llu below target, %llu failed; %llu running, %llu queued), "
-        "%zu actors %.0f steps/s%s\n",
+        "[%4.0fs] jobs %llu/%llu done (%llu succeeded, %llu below target, %llu failed, %llu skipped; %llu running, "
+        "%llu queued), %zu actors %.0f steps/s%s\n",
         std::chrono::duration<double>(Clock::now() - t0).count(),
-        static_cast<unsigned long long>(succeeded + below + failed + cancelled), static_cast<unsigned long long>(total),
-        static_cast<unsigned long long>(succeeded), static_cast<unsigned long long>(below),
-        static_cast<unsigned long long>(failed), static_cast<unsigned long long>(leased),
+        static_cast<unsigned long long>(succeeded + below + failed + cancelled + skipped),
+        static_cast<unsigned long long>(total), static_cast<unsigned long long>(succeeded),
+        static_cast<unsigned long long>(below), static_cast<unsigned long long>(failed),
+        static_cast<unsigned long long>(skipped), static_cast<unsigned long long>(leased),
         static_cast<unsigned long long>(queued), actors_seen, actor_rate, running.c_str());
     if (total > 0 && queued + leased == 0) {
       finished = true;
