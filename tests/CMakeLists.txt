@@ -113,3 +113,7 @@ add_test(NAME layout_links_catches
 # collectors, the recorder; SIGKILL of each), exact relabelling, experts refused.
 pianola_test(collector_dagger_test 75 SERIAL TIMEOUT 600 collector/dagger_test.cpp
              LIBS pianola_dataset pianola_music pianola_policy pianola_checkpoint)
+# collector/: the pipeline under the scheduler (submit --collect; leased learner, actor and collector;
+# the specialist's success releases its dagger job; the dataset has its trajectories).
+pianola_test(collector_pipeline_test 76 SERIAL TIMEOUT 300 collector/pipeline_test.cpp
+             LIBS pianola_dataset pianola_scheduling)
