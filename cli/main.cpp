@@ -18,11 +18,24 @@ namespace {
 
 std::vector<pianola::Command> all_commands() {
   return {
-      pianola::up_command(),     pianola::topic_command(),     pianola::bench_command(),  pianola::song_command(),
-      pianola::env_command(),    pianola::ckpt_command(),      pianola::actor_command(),  pianola::train_command(),
-      pianola::eval_command(),   pianola::scheduler_command(), pianola::submit_command(), pianola::status_command(),
-      pianola::cancel_command(), pianola::retry_command(),     pianola::agent_command(),  pianola::monitor_command(),
-      pianola::plot_command(),   pianola::collector_command(),
+      pianola::up_command(),
+      pianola::topic_command(),
+      pianola::bench_command(),
+      pianola::song_command(),
+      pianola::env_command(),
+      pianola::ckpt_command(),
+      pianola::actor_command(),
+      pianola::train_command(),
+      pianola::eval_command(),
+      pianola::scheduler_command(),
+      pianola::submit_command(),
+      pianola::status_command(),
+      pianola::cancel_command(),
+      pianola::retry_command(),
+      pianola::agent_command(),
+      pianola::monitor_command(),
+      pianola::plot_command(),
+      pianola::collector_command(),
       pianola::dataset_command({pianola::dataset_record_subcommand()}),
   };
 }

@@ -73,8 +73,8 @@ inline constexpr std::array<ConfigPrefix, 7> kConfigPrefixes = {{
 
 // Ok when `key` is well formed ([A-Za-z0-9_.-]+) and its prefix is one of kConfigPrefixes with
 // in_job_config. Else invalid_argument naming the key, e.g. "config key 'drq.lr' has an unknown
-// prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., learner., droq., bc., dagger., job.)". The component
-// tables check the keys under their own prefixes.
+// prefix 'drq.' (did you mean 'droq.'? known prefixes: scene., task., learner., droq., bc., dagger., job.)". The
+// component tables check the keys under their own prefixes.
 Status check_job_config_key(std::string_view key);
 // Ok when `value` has no leading or trailing whitespace and no control characters (what a
 // "key = value" line carries back unchanged, common/checkpoint/archive.h), else the error naming `key`.

@@ -8,10 +8,11 @@
 // 45 ms of play at 700 steps/s: the learner sees steps a little later, the links carry 32x fewer
 // samples); per episode an EpisodeStats; once a second an ActorTelemetry. Exploring, it switches to
 // newer weights at the next step after they arrive; an evaluation episode plays the weights it began
-// with to its end, so that its F1 (EpisodeStats.policy_version) is one version's. Until the learner has consumed the job's warm-up steps (weights.env_steps <
-// droq.warmup_steps) exploration actions are uniform in [-1, 1]; after that they are sampled from
-// the policy; evaluation episodes use the policy's mean and publish no transitions. While no learner
-// reads the job's transitions (none matched) the actor waits between episodes.
+// with to its end, so that its F1 (EpisodeStats.policy_version) is one version's. Until the learner
+// has consumed the job's warm-up steps (weights.env_steps < droq.warmup_steps) exploration actions
+// are uniform in [-1, 1]; after that they are sampled from the policy; evaluation episodes use the
+// policy's mean and publish no transitions. While no learner reads the job's transitions (none
+// matched) the actor waits between episodes.
 //
 // Episodes run through actors/rollout (the one episode loop, also `pianola eval`'s); weights load
 // through the policy registry (common/policy/registry.h), so any registered architecture plays.
