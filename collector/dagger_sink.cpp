@@ -8,6 +8,7 @@
 #include "common/checkpoint/transport.h"
 #include "common/dds/topics.h"
 #include "common/policy/registry.h"
+#include "common/process.h"
 
 namespace pianola::collector {
 
@@ -19,9 +20,36 @@ DaggerSink::~DaggerSink() = default;
 Status DaggerSink::open(Bus& bus, const JobSpec& spec, env::PianoEnv& env,
                         std::shared_ptr<const music::NoteTrajectory> clip) {
   PIANOLA_RETURN_IF_ERROR(configure(spec, env, std::move(clip)));
-  PIANOLA_RETURN_IF_ERROR(load_expert(bus, spec));
-  PIANOLA_RETURN_IF_ERROR(evaluate_expert(env));
+  auto verdicts = bus.publisher<ExpertVerdict>(topics::kExpertVerdicts);
+  if (!verdicts.ok()) return verdicts.status();
+  verdict_pub_ = std::move(verdicts).value();
+  Status st = load_expert(bus, spec);
+  if (st.ok()) st = evaluate_expert(env);
+  send_verdict(st);
+  PIANOLA_RETURN_IF_ERROR(st);
   return open_endpoints(bus);
+}
+
+// Tells the job's learner what became of the expert. A decisive refusal (a checkpoint that is not
+// an expert's, or one below the floor; not a store that is not up yet) fails the job there, so it
+// waits until the learner has it.
+void DaggerSink::send_verdict(const Status& st) {
+  const bool decisive = st.code() == ErrorCode::kInvalidArgument || st.code() == ErrorCode::kCorrupt;
+  if (!st.ok() && !decisive) return;
+  ExpertVerdict v;
+  v.job_id = spec_.job_id;
+  v.collector_id = collector_id_;
+  v.expert_job = settings_.expert_job;
+  v.expert_version = expert_.version;
+  v.expert_f1 = std::clamp(expert_.f1, 0.0f, 1.0f);
+  v.min_expert_f1 = static_cast<float>(settings_.min_expert_f1);
+  v.accepted = st.ok();
+  v.reason = st.ok() ? "" : st.message();
+  v.unix_s = unix_now();
+  if (!st.ok()) (void)verdict_pub_.wait_for_readers(1, std::chrono::seconds(5));
+  if (const Status w = verdict_pub_.write(v); !w.ok())
+    log_line(LogLevel::kWarn, "collector " + collector_id_, "expert verdict not sent: " + w.message());
+  if (!st.ok()) (void)verdict_pub_.wait_for_acks(std::chrono::seconds(5));
 }
 
 Status DaggerSink::open_with_expert(Bus& bus, const JobSpec& spec, env::PianoEnv& env,

@@ -8,7 +8,9 @@
 //   as its newest checkpoint (verified chunk by chunk and whole by SHA-256; no shared filesystem)
 //   and loaded through the policy registry. Before collecting, the collector evaluates it once on
 //   the clip (its mean action: deterministic): an expert below `dagger.min_expert_f1` is refused
-//   and the job fails with that reason, as does a checkpoint that does not decode or load.
+//   and the job fails with that reason, as does a checkpoint that does not decode or load: the
+//   collector tells the job's learner in an ExpertVerdict (pianola/dagger/verdicts), which ends
+//   the job as failed with the reason.
 // - Warm-up (the student has not trained: its weights carry 0 updates): the expert acts, sampling
 //   from its policy, so warm-up trajectories differ; afterwards the student always acts (sampled;
 //   no beta mixing), one weights version per episode.
@@ -78,6 +80,7 @@ class DaggerSink final : public actor::EpisodeSink {
   Status load_expert(Bus& bus, const JobSpec& spec);
   Status evaluate_expert(env::PianoEnv& env);
   Status follow_acks(Bus& bus);
+  void send_verdict(const Status& st);
   void on_ack(const DatasetAck& ack);
   void start_chunk();
   void send(LabelledSteps& chunk);
@@ -105,6 +108,7 @@ class DaggerSink final : public actor::EpisodeSink {
   LogRateLimiter dropped_log_;
 
   Publisher<LabelledSteps> pub_;
+  Publisher<ExpertVerdict> verdict_pub_;
   Subscription ack_sub_;  // last: its callback uses the members above
 };
 

@@ -45,30 +45,29 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(std::string, title)        \
   F(std::string, source) F(std::vector<Note>, notes) F(std::vector<SustainEvent>, sustain) F(double, stretch)
 #define PIANOLA_FIELDS_Clip(F) F(std::string, song_id) F(uint32_t, index) F(uint32_t, start_step) F(uint32_t, num_steps)
-#define PIANOLA_FIELDS_Transition(F)                                                                 \
-  F(std::string, job_id)                                                                             \
-  F(std::string, actor_id)                                                                           \
-  F(uint64_t, episode)                                                                               \
-  F(uint32_t, clip_index)                                                                            \
-  F(uint32_t, step)                                                                                  \
-  F(uint64_t, policy_version)                                                                        \
-  F(std::vector<float>, state)                                                                       \
-  F(std::vector<float>, action) F(float, reward) F(std::vector<float>, next_state) F(bool, terminal) \
-      F(bool, truncated)
+#define PIANOLA_FIELDS_Transition(F) \
+  F(std::string, job_id)             \
+  F(std::string, actor_id)           \
+  F(uint64_t, episode)               \
+  F(uint32_t, clip_index)            \
+  F(uint32_t, step)                  \
+  F(uint64_t, policy_version)        \
+  F(std::vector<float>, state)       \
+  F(std::vector<float>, action) F(float, reward) F(std::vector<float>, next_state) F(bool, terminal) F(bool, truncated)
 #define PIANOLA_FIELDS_TransitionBatch(F) \
   F(std::string, job_id) F(std::string, actor_id) F(std::vector<Transition>, transitions)
 #define PIANOLA_FIELDS_RewardTerms(F) \
   F(float, key_press) F(float, sustain) F(float, collision) F(float, energy) F(float, fingering)
-#define PIANOLA_FIELDS_EpisodeStats(F)                                                            \
-  F(std::string, job_id)                                                                          \
-  F(std::string, actor_id)                                                                        \
-  F(uint64_t, episode)                                                                            \
-  F(uint32_t, clip_index)                                                                         \
-  F(uint64_t, policy_version)                                                                     \
-  F(EpisodeMode, mode)                                                                            \
-  F(uint32_t, steps)                                                                              \
-  F(float, episode_return) F(float, f1) F(float, precision) F(float, recall) F(float, sustain_f1) \
-      F(RewardTerms, terms) F(double, wall_s)
+#define PIANOLA_FIELDS_EpisodeStats(F) \
+  F(std::string, job_id)               \
+  F(std::string, actor_id)             \
+  F(uint64_t, episode)                 \
+  F(uint32_t, clip_index)              \
+  F(uint64_t, policy_version)          \
+  F(EpisodeMode, mode)                 \
+  F(uint32_t, steps)                   \
+  F(float, episode_return)             \
+  F(float, f1) F(float, precision) F(float, recall) F(float, sustain_f1) F(RewardTerms, terms) F(double, wall_s)
 #define PIANOLA_FIELDS_Tensor(F) F(std::string, name) F(std::vector<uint32_t>, shape) F(std::vector<float>, values)
 #define PIANOLA_FIELDS_PolicyWeights(F) \
   F(std::string, job_id)                \
@@ -88,16 +87,16 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
 #define PIANOLA_FIELDS_LeaseRequest(F) \
   F(std::string, request_id)           \
   F(std::string, worker_id) F(WorkerRole, role) F(std::vector<JobKind>, kinds) F(uint32_t, slots) F(std::string, host)
-#define PIANOLA_FIELDS_LeaseGrant(F)                                                                 \
-  F(std::string, request_id)                                                                         \
-  F(std::string, worker_id)                                                                          \
-  F(std::string, lease_id)                                                                           \
-  F(std::string, job_id)                                                                             \
-  F(JobKind, kind)                                                                                   \
-  F(WorkerRole, role)                                                                                \
-  F(Song, song_spec)                                                                                 \
-  F(Clip, clip_spec) F(uint64_t, seed) F(std::string, config) F(uint64_t, resume_checkpoint_version) \
-      F(double, lease_timeout_s)
+#define PIANOLA_FIELDS_LeaseGrant(F) \
+  F(std::string, request_id)         \
+  F(std::string, worker_id)          \
+  F(std::string, lease_id)           \
+  F(std::string, job_id)             \
+  F(JobKind, kind)                   \
+  F(WorkerRole, role)                \
+  F(Song, song_spec)                 \
+  F(Clip, clip_spec)                 \
+  F(uint64_t, seed) F(std::string, config) F(uint64_t, resume_checkpoint_version) F(double, lease_timeout_s)
 #define PIANOLA_FIELDS_JobSpec(F) \
   F(std::string, job_id)          \
   F(JobKind, kind)                \
@@ -135,19 +134,20 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(std::string, request_id) F(std::string, client) F(std::string, verb) F(std::string, target)
 #define PIANOLA_FIELDS_ControlReply(F) \
   F(std::string, request_id) F(bool, ok) F(std::string, error) F(std::string, body_json)
-#define PIANOLA_FIELDS_LearnerTelemetry(F)                                                                 \
-  F(std::string, job_id)                                                                                   \
-  F(std::string, learner_id)                                                                               \
-  F(uint64_t, learner_steps)                                                                               \
-  F(uint64_t, env_steps)                                                                                   \
-  F(uint64_t, replay_size)                                                                                 \
-  F(float, updates_per_s)                                                                                  \
-  F(float, critic_loss)                                                                                    \
-  F(float, actor_loss) F(float, temperature) F(float, q_mean) F(float, eval_f1) F(float, policy_lag)       \
-      F(float, idle_fraction) F(uint64_t, dropped_samples) F(double, unix_s) F(float, updates_per_insert)  \
-          F(float, target_updates_per_insert) F(bool, held) F(bool, dagger) F(uint64_t, trajectories)      \
-              F(uint64_t, expert_trajectories) F(uint64_t, trajectories_recorded) F(float, student_return) \
-                  F(float, target_return) F(float, student_eval_f1) F(float, target_eval_f1) F(float, expert_f1)
+#define PIANOLA_FIELDS_LearnerTelemetry(F)                                                                            \
+  F(std::string, job_id)                                                                                              \
+  F(std::string, learner_id)                                                                                          \
+  F(uint64_t, learner_steps)                                                                                          \
+  F(uint64_t, env_steps)                                                                                              \
+  F(uint64_t, replay_size)                                                                                            \
+  F(float, updates_per_s)                                                                                             \
+  F(float, critic_loss)                                                                                               \
+  F(float, actor_loss)                                                                                                \
+  F(float, temperature) F(float, q_mean) F(float, eval_f1) F(float, policy_lag) F(float, idle_fraction)               \
+      F(uint64_t, dropped_samples) F(double, unix_s) F(float, updates_per_insert) F(float, target_updates_per_insert) \
+          F(bool, held) F(bool, dagger) F(uint64_t, trajectories) F(uint64_t, expert_trajectories)                    \
+              F(uint64_t, trajectories_recorded) F(float, student_return) F(float, target_return)                     \
+                  F(float, student_eval_f1) F(float, target_eval_f1) F(float, expert_f1)
 #define PIANOLA_FIELDS_JobFailure(F) \
   F(std::string, job_id) F(std::string, worker_id) F(std::string, reason) F(double, unix_s)
 #define PIANOLA_FIELDS_SchedulerTelemetry(F)                                                                          \
@@ -158,9 +158,10 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(uint32_t, succeeded)                                                                                              \
   F(uint32_t, failed)                                                                                                 \
   F(uint32_t, cancelled)                                                                                              \
-  F(uint32_t, workers) F(uint32_t, actors) F(uint64_t, requests_handled) F(uint64_t, grants) F(uint64_t, expirations) \
-      F(uint64_t, refused) F(std::vector<JobFailure>, recent_failures) F(double, unix_s) F(uint32_t, below_target)    \
-          F(uint32_t, skipped) F(uint32_t, collectors)
+  F(uint32_t, workers)                                                                                                \
+  F(uint32_t, actors) F(uint64_t, requests_handled) F(uint64_t, grants) F(uint64_t, expirations) F(uint64_t, refused) \
+      F(std::vector<JobFailure>, recent_failures) F(double, unix_s) F(uint32_t, below_target) F(uint32_t, skipped)    \
+          F(uint32_t, collectors)
 #define PIANOLA_FIELDS_ActorTelemetry(F) \
   F(std::string, actor_id)               \
   F(std::string, job_id)                 \
@@ -177,29 +178,34 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   F(float, updates_per_insert)         \
   F(float, achieved_updates_per_insert) F(float, learner_idle) F(uint32_t, actors) F(bool, held) F(double, unix_s)
 
-#define PIANOLA_FIELDS_LabelledSteps(F)                                                   \
-  F(std::string, job_id)                                                                  \
-  F(std::string, collector_id)                                                            \
-  F(std::string, trajectory_id)                                                           \
-  F(uint64_t, seed)                                                                       \
-  F(uint32_t, round)                                                                      \
-  F(bool, expert_acted)                                                                   \
-  F(uint64_t, policy_version)                                                             \
-  F(uint32_t, clip_index)                                                                 \
-  F(uint32_t, first_step)                                                                 \
-  F(uint32_t, num_steps)                                                                  \
-  F(std::vector<float>, states)                                                           \
-  F(std::vector<float>, expert_actions)                                                   \
-  F(std::vector<float>, actions)                                                          \
-  F(std::vector<float>, rewards)                                                          \
-  F(std::vector<float>, step_f1)                                                          \
-  F(bool, resent)                                                                         \
-  F(bool, last)                                                                           \
-  F(bool, terminal)                                                                       \
-  F(uint32_t, total_steps)                                                                \
-  F(double, episode_return)                                                               \
-  F(float, f1) F(float, expert_f1) F(std::string, expert_job) F(uint64_t, expert_version) \
-      F(std::string, expert_sha256)
+#define PIANOLA_FIELDS_LabelledSteps(F) \
+  F(std::string, job_id)                \
+  F(std::string, collector_id)          \
+  F(std::string, trajectory_id)         \
+  F(uint64_t, seed)                     \
+  F(uint32_t, round)                    \
+  F(bool, expert_acted)                 \
+  F(uint64_t, policy_version)           \
+  F(uint32_t, clip_index)               \
+  F(uint32_t, first_step)               \
+  F(uint32_t, num_steps)                \
+  F(std::vector<float>, states)         \
+  F(std::vector<float>, expert_actions) \
+  F(std::vector<float>, actions)        \
+  F(std::vector<float>, rewards)        \
+  F(std::vector<float>, step_f1)        \
+  F(bool, resent)                       \
+  F(bool, last)                         \
+  F(bool, terminal)                     \
+  F(uint32_t, total_steps)              \
+  F(double, episode_return)             \
+  F(float, f1) F(float, expert_f1) F(std::string, expert_job) F(uint64_t, expert_version) F(std::string, expert_sha256)
+#define PIANOLA_FIELDS_ExpertVerdict(F) \
+  F(std::string, job_id)                \
+  F(std::string, collector_id)          \
+  F(std::string, expert_job)            \
+  F(uint64_t, expert_version)           \
+  F(float, expert_f1) F(float, min_expert_f1) F(bool, accepted) F(std::string, reason) F(double, unix_s)
 #define PIANOLA_FIELDS_DatasetAck(F) \
   F(std::string, job_id)             \
   F(std::string, recorder_id)        \
@@ -214,10 +220,11 @@ enum class JobOutcome : uint32_t { kSucceeded = 0, kFailed = 1, kCancelled = 2, 
   M(Transition)                                                                                                        \
   M(TransitionBatch)                                                                                                   \
   M(RewardTerms)                                                                                                       \
-  M(EpisodeStats) M(Tensor) M(PolicyWeights) M(CheckpointManifest) M(CheckpointChunk) M(LeaseRequest) M(LeaseGrant)    \
-      M(JobSpec) M(LeaseProgress) M(Heartbeat) M(LeaseRevocation) M(JobResult) M(QueueSubmission) M(SongRejection)     \
+  M(EpisodeStats)                                                                                                      \
+  M(Tensor) M(PolicyWeights) M(CheckpointManifest) M(CheckpointChunk) M(LeaseRequest) M(LeaseGrant) M(JobSpec)         \
+      M(LeaseProgress) M(Heartbeat) M(LeaseRevocation) M(JobResult) M(QueueSubmission) M(SongRejection)                \
           M(SubmissionReply) M(ControlRequest) M(ControlReply) M(LearnerTelemetry) M(JobFailure) M(SchedulerTelemetry) \
-              M(ActorTelemetry) M(InsertCredit) M(LabelledSteps) M(DatasetAck)
+              M(ActorTelemetry) M(InsertCredit) M(LabelledSteps) M(ExpertVerdict) M(DatasetAck)
 
 #define PIANOLA_DECLARE_FIELD(type, name) type name{};
 #define PIANOLA_DECLARE_STRUCT(T)                                                        \

@@ -41,6 +41,17 @@ void DaggerTracker::update_reached_locked() {
   s_.reached = s_.reached_return && f1_ok;
 }
 
+void DaggerTracker::record_verdict(const ExpertVerdict& v) {
+  std::lock_guard lock(mu_);
+  if (!v.accepted && refusal_.empty()) refusal_ = "collector " + v.collector_id + " refused the expert: " + v.reason;
+  recorded_cv_.notify_all();
+}
+
+std::string DaggerTracker::refusal() const {
+  std::lock_guard lock(mu_);
+  return refusal_;
+}
+
 void DaggerTracker::acknowledge(const DatasetAck& ack) {
   std::lock_guard lock(mu_);
   for (const std::string& id : ack.trajectory_ids) {

@@ -30,6 +30,9 @@ class DaggerTracker {
   void record(const LabelledSteps& last_chunk);
   // A student evaluation episode (the collectors' eval episodes: the student's mean action).
   void record_eval(float f1);
+  // A collector's verdict on the expert: a refusal ends the job (refusal() says why).
+  void record_verdict(const ExpertVerdict& v);
+  std::string refusal() const;
   // A recorder's receipt.
   void acknowledge(const DatasetAck& ack);
 
@@ -69,6 +72,7 @@ class DaggerTracker {
   mutable std::mutex mu_;
   mutable std::condition_variable recorded_cv_;
   std::set<std::string> seen_, unacked_, acked_;
+  std::string refusal_;
   Snapshot s_;
   double expert_return_sum_ = 0;
   void update_reached_locked();

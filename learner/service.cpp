@@ -140,7 +140,7 @@ class LearnerService {
   bool training_started_ = false;
 
   // Last, so destroyed first: their callbacks use everything above.
-  Subscription transitions_sub_, episodes_sub_, labelled_sub_, acks_sub_;
+  Subscription transitions_sub_, episodes_sub_, labelled_sub_, acks_sub_, verdicts_sub_;
 };
 
 Result<LearnerReport> LearnerService::run() {
@@ -156,7 +156,10 @@ Result<LearnerReport> LearnerService::run() {
     train_step();
     tick(steps);
   }
-  return finish();
+  auto report = finish();
+  if (report.ok() && dagger_ && !dagger_->refusal().empty())
+    return invalid_argument("dagger job '" + o_.job_id + "' fails: " + dagger_->refusal());
+  return report;
 }
 
 // ---- set-up ----------------------------------------------------------------------------------
@@ -398,6 +401,12 @@ Status LearnerService::subscribe_dagger() {
       topics::kDatasetAcks, [this](const DatasetAck& a) { dagger_->acknowledge(a); }, a_opts);
   if (!a_sub.ok()) return a_sub.status();
   acks_sub_ = std::move(a_sub).value();
+  SubscribeOptions<ExpertVerdict> v_opts;
+  v_opts.want = [this](const ExpertVerdict& v) { return v.job_id == o_.job_id; };
+  auto v_sub = bus_.subscribe<ExpertVerdict>(
+      topics::kExpertVerdicts, [this](const ExpertVerdict& v) { dagger_->record_verdict(v); }, v_opts);
+  if (!v_sub.ok()) return v_sub.status();
+  verdicts_sub_ = std::move(v_sub).value();
   return Status::success();
 }
 
@@ -454,6 +463,7 @@ Invalid LearnerService::refusal(const Transition& t) const {
 bool LearnerService::done(uint64_t env_steps) {
   bool done = report_.budget_spent =
       env_steps >= o_.step_budget || (o_.update_budget > 0 && algorithm_->updates() >= o_.update_budget);
+  if (dagger_ && !dagger_->refusal().empty()) return true;  // no expert: run() fails the job
   if (dagger_) {
     report_.budget_spent = done = done || dagger_->budget_spent();
     if (dagger_->reached()) done = report_.reached_target = true;

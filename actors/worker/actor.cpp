@@ -290,6 +290,7 @@ void Actor::hold_for_credit() {
     credit_wait_s_ += std::chrono::duration<double>(now - t).count();
     t = now;
     publish_telemetry_if_due();
+    if (o_.sink) o_.sink->poll();  // resends go on while held (a learner gone for good holds forever)
   }
 }
 

@@ -43,6 +43,8 @@ constexpr std::array kTopics = {
               "learner -> actors, scheduler: transitions the job accepts now (the insert side of the ratio)"},
     TopicSpec{topics::kLabelledSteps, TypeId::kLabelledSteps, P::kTransitions,
               "collector -> student learner, recorder: DAgger steps relabelled with the expert's action"},
+    TopicSpec{topics::kExpertVerdicts, TypeId::kExpertVerdict, P::kControl,
+              "collector -> student learner: the expert accepted, or refused with the reason (fails the job)"},
     TopicSpec{topics::kDatasetAcks, TypeId::kDatasetAck, P::kControl,
               "recorder -> collectors, student learner: trajectories safely in a dataset shard"},
 };

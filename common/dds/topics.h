@@ -42,6 +42,7 @@ inline constexpr std::string_view kSchedulerTelemetry = "pianola/telemetry/sched
 inline constexpr std::string_view kCredit = "pianola/credit";
 inline constexpr std::string_view kLabelledSteps = "pianola/dagger/steps";
 inline constexpr std::string_view kDatasetAcks = "pianola/dataset/acks";
+inline constexpr std::string_view kExpertVerdicts = "pianola/dagger/verdicts";
 }  // namespace topics
 
 // All topics, in a stable order.

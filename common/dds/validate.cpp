@@ -214,4 +214,11 @@ Invalid validate(const DatasetAck& a) {
   return std::nullopt;
 }
 
+Invalid validate(const ExpertVerdict& v) {
+  if (auto e = require_id("job_id", v.job_id)) return e;
+  if (!(v.expert_f1 >= 0.0f && v.expert_f1 <= 1.0f)) return std::string("expert_f1 is outside [0, 1]");
+  if (!v.accepted && v.reason.empty()) return std::string("a refusal has no reason");
+  return std::nullopt;
+}
+
 }  // namespace pianola

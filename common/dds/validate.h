@@ -41,6 +41,7 @@ Invalid validate(const LeaseGrant& g);
 Invalid validate(const JobSpec& j);
 Invalid validate(const LabelledSteps& s);
 Invalid validate(const DatasetAck& a);
+Invalid validate(const ExpertVerdict& v);
 Invalid validate(const QueueSubmission& q);
 
 }  // namespace pianola

@@ -260,6 +260,24 @@ TEST(Dagger, KillNineOfCollectorStudentLearnerAndRecorderLosesNothingAndRecordsN
   store.signal(SIGINT);
 }
 
+TEST(Dagger, ACollectorsRefusalOfTheExpertFailsTheJobWithItsReason) {
+  const std::string expert = "expert-" + test_name() + "-" + std::to_string(getpid());
+  const std::string experts = make_expert(expert);  // a few hundred steps: it plays nothing (F1 ~0)
+  const std::string out = temp_dir("student"), log = temp_dir("log") + "/student.log";
+  ChildProcess store = spawn({"ckpt", "serve", experts});
+  // The default floor, dagger.min_expert_f1 = 0.75.
+  ChildProcess student =
+      spawn({"learner", "--builtin", "middle_c", "--expert-job", expert, "--out", out, "--set", kSmallBc}, false, log);
+  ChildProcess collector = spawn({"collector", "--job", expert + ".dagger", "--job-wait", "30"});
+  const int code = student.wait(90s).value_or(-1);
+  const std::string text = testing::read_text(log);
+  EXPECT_EQ(code, 2) << text;  // the expert it was given is bad input (invalid_argument: exit status 2)
+  EXPECT_NE(text.find("fails: collector"), std::string::npos) << text;
+  EXPECT_NE(text.find("below dagger.min_expert_f1 0.75: it is not used as an expert"), std::string::npos) << text;
+  EXPECT_NE(collector.wait(30s).value_or(-1), 0);  // it refused and said so
+  store.signal(SIGINT);
+}
+
 // The collector pulls its expert from the bus and refuses what is not one. The dagger job is
 // announced by the test (its student's learner would do it).
 class ExpertRefusal : public ::testing::Test {

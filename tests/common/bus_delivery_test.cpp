@@ -159,6 +159,10 @@ TEST_P(Delivery, TransitionBatchesArriveWholeAndInOrderAndTheStreamProbeIsNeverS
   }
   ASSERT_TRUE(sink.wait_for(kBatches * kSteps, std::chrono::seconds(120)))
       << "only " << sink.next << " of " << kBatches * kSteps << " transitions arrived";
+  // The sink's last transition is counted inside the last callback, before that callback counts its
+  // batch and the bus its delivery: wait for those too (a loaded CI run saw 299 of 300).
+  EXPECT_TRUE(wait_until([&] { return batches.load() == kBatches && sub->stats().delivered.load() == kBatches; },
+                         std::chrono::seconds(10)));
   std::lock_guard lock(sink.mu);
   EXPECT_EQ(sink.mismatched, 0u) << "transitions arrived changed, out of order, or not from step 0";
   EXPECT_EQ(batches.load(), kBatches);

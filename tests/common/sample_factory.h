@@ -87,6 +87,9 @@ class SampleFactory {
     t.values.resize(n, 0.125f);
   }
   void make_valid(PolicyWeights& w) { w.version = 1 + w.version % 1000; }
+  void make_valid(ExpertVerdict& v) {
+    if (!v.accepted && v.reason.empty()) v.reason = "below the floor";
+  }
   // Whole rows: a 1..4-step chunk of 3-float states and 2-float actions (values in [0, 1] fit every
   // range: actions [-1, 1], F1 [0, 1]); the last chunk's totals add up.
   void make_valid(LabelledSteps& c) {
