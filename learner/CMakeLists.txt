@@ -12,7 +12,7 @@ add_library(pianola_droq_config STATIC droq_config.cpp bc_config.cpp service_con
 target_link_libraries(pianola_droq_config PUBLIC pianola_common PRIVATE pianola_warnings)
 add_library(pianola_learner STATIC rate_limiter.cpp replay.cpp droq.cpp droq_losses.cpp algorithm.cpp droq_algorithm.cpp
                                    bc.cpp bc_algorithm.cpp registry.cpp checkpoints.cpp telemetry.cpp blas_info.cpp
-                                   service.cpp leased.cpp dagger_tracker.cpp)
+                                   service.cpp leased.cpp dagger_tracker.cpp state_text.cpp)
 target_compile_options(pianola_learner PRIVATE ${TORCH_CXX_FLAGS})
 target_link_libraries(pianola_learner PUBLIC pianola_common pianola_droq_config pianola_dds pianola_music pianola_scheduling
                       PRIVATE ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS} pianola_policy pianola_checkpoint pianola_warnings)

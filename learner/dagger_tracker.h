@@ -26,6 +26,8 @@ class DaggerTracker {
  public:
   explicit DaggerTracker(DaggerConfig config) : config_(std::move(config)) {}
 
+  const DaggerConfig& config() const { return config_; }
+
   // The last chunk of a trajectory (chunk.last): counted once per trajectory id.
   void record(const LabelledSteps& last_chunk);
   // A student evaluation episode (the collectors' eval episodes: the student's mean action).

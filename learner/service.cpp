@@ -238,10 +238,8 @@ Status LearnerService::make_feed() {
   if (report_.resumed && o_.save_replay) restore_replay();
   const int64_t batch = needs_.batch_size;
   int64_t warmup = needs_.warmup_steps;
-  if (dagger_) {  // the paper's warm-up: whole expert trajectories of this clip
-    auto c = DaggerConfig::from_key_values(o_.config);
-    warmup = static_cast<int64_t>(c->warmup_trajectories) * static_cast<int64_t>(clip_.num_steps);
-  }
+  if (dagger_)  // the paper's warm-up: whole expert trajectories of this clip
+    warmup = static_cast<int64_t>(dagger_->config().warmup_trajectories) * static_cast<int64_t>(clip_.num_steps);
   const int64_t min_size = report_.resumed ? 4 * batch : std::max<int64_t>(warmup, batch);
   const auto slack =
       std::max<int64_t>(2 * kDefaultTransitionBatch, static_cast<int64_t>(std::ceil(8.0 / needs_.updates_per_step)));

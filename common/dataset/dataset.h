@@ -156,6 +156,8 @@ Status merge_shards(const std::vector<std::string>& inputs, const std::string& o
 // sorted, skipping hidden files and directories (names starting with '.', e.g. a writer's
 // temporaries). A directory with no shards gives an empty list. not_found if `path` does not exist.
 Result<std::vector<std::string>> list_shards(const std::string& path);
+// list_shards of every path, in order; a path with no shards is not_found naming it.
+Result<std::vector<std::string>> list_shards(const std::vector<std::string>& paths);
 
 // The shards of list_shards(path) for each path, read (read_shard) one by one; a trajectory whose
 // id was already seen in an earlier shard of the same clip is dropped and counted in

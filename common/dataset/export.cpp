@@ -137,18 +137,13 @@ Status write_all(hid_t f, const std::vector<std::string>& files, ExportReport& r
 
 Result<ExportReport> export_robomimic(const std::vector<std::string>& inputs, const std::string& output) {
   h5::silence();
-  std::vector<std::string> files;
-  for (const std::string& p : inputs) {
-    auto listed = list_shards(p);
-    if (!listed.ok()) return listed.status();
-    if (listed->empty()) return not_found("no shards (*.h5 files) under " + p);
-    files.insert(files.end(), listed->begin(), listed->end());
-  }
+  auto files = list_shards(inputs);
+  if (!files.ok()) return files.status();
   ExportReport report;
   const Status st = write_atomically(output, [&](const std::string& tmp) -> Status {
     auto f = h5::create_file(tmp);
     if (!f.ok()) return f.status();
-    PIANOLA_RETURN_IF_ERROR(write_all(f->get(), files, report));
+    PIANOLA_RETURN_IF_ERROR(write_all(f->get(), *files, report));
     if (!f->close()) return h5::error(ErrorCode::kInternal, "cannot close (flush) the HDF5 file");
     return Status::success();
   });

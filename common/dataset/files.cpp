@@ -59,28 +59,36 @@ Result<std::vector<std::string>> list_shards(const std::string& path) {
   return out;
 }
 
+Result<std::vector<std::string>> list_shards(const std::vector<std::string>& paths) {
+  std::vector<std::string> files;
+  for (const std::string& p : paths) {
+    auto listed = list_shards(p);
+    if (!listed.ok()) return listed.status();
+    if (listed->empty()) return not_found("no shards (*.h5 files) under " + p);
+    files.insert(files.end(), listed->begin(), listed->end());
+  }
+  return files;
+}
+
 Result<std::vector<Shard>> load_shards(const std::vector<std::string>& paths, uint64_t* duplicates) {
+  auto files = list_shards(paths);
+  if (!files.ok()) return files.status();
   std::vector<Shard> shards;
   std::unordered_set<std::string> seen;
   uint64_t dropped = 0;
-  for (const std::string& p : paths) {
-    auto files = list_shards(p);
-    if (!files.ok()) return files.status();
-    if (files->empty()) return not_found("no shards (*.h5 files) under " + p);
-    for (const std::string& file : *files) {
-      auto shard = read_shard(file);
-      if (!shard.ok()) return shard.status();
-      std::vector<Trajectory> kept;
-      for (Trajectory& t : shard->trajectories) {
-        if (seen.insert(dataset_key(shard->info, t.id)).second) {
-          kept.push_back(std::move(t));
-        } else {
-          ++dropped;
-        }
+  for (const std::string& file : *files) {
+    auto shard = read_shard(file);
+    if (!shard.ok()) return shard.status();
+    std::vector<Trajectory> kept;
+    for (Trajectory& t : shard->trajectories) {
+      if (seen.insert(dataset_key(shard->info, t.id)).second) {
+        kept.push_back(std::move(t));
+      } else {
+        ++dropped;
       }
-      shard->trajectories = std::move(kept);
-      if (!shard->trajectories.empty()) shards.push_back(std::move(*shard));
     }
+    shard->trajectories = std::move(kept);
+    if (!shard->trajectories.empty()) shards.push_back(std::move(*shard));
   }
   if (duplicates) *duplicates = dropped;
   return shards;

@@ -124,16 +124,13 @@ std::string rounds_text(const std::map<uint32_t, uint64_t>& rounds) {
 }  // namespace
 
 Result<DatasetSummary> summarize(const std::vector<std::string>& paths) {
+  auto files = list_shards(paths);
+  if (!files.ok()) return files.status();
   Accumulator acc;
-  for (const std::string& p : paths) {
-    auto files = list_shards(p);
-    if (!files.ok()) return files.status();
-    if (files->empty()) return not_found("no shards (*.h5 files) under " + p);
-    for (const std::string& file : *files) {
-      auto shard = read_shard(file);
-      if (!shard.ok()) return shard.status();
-      acc.add(*shard);
-    }
+  for (const std::string& file : *files) {
+    auto shard = read_shard(file);
+    if (!shard.ok()) return shard.status();
+    acc.add(*shard);
   }
   return acc.finish();
 }
